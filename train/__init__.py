@@ -1,0 +1,1 @@
+"""Command-line front end for training: ``python -m train --help``."""

@@ -1,0 +1,103 @@
+"""Closed-loop simulation on a reference path and the tracking metrics of SPEC §4."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from transmpc_mjx.plants import Plant
+from transmpc_mjx.policies import Policy
+
+N_STEPS = 170
+
+
+@dataclass
+class Trajectory:
+    states: np.ndarray      # (n_steps + 1, n_x): x_0 .. x_n
+    actions: np.ndarray     # (n_steps, n_u): u_0 .. u_{n-1}
+    reference: np.ndarray   # (n_steps + 1, n_ref): r_0 .. r_n
+
+
+@partial(jax.jit, static_argnames=("plant", "policy", "n_steps"))
+def _policy_rollout(plant: Plant, policy: Policy, params, s0, table, horizon, n_steps: int):
+    def step(s, k):
+        window = jax.lax.dynamic_slice_in_dim(table, k + 1, policy.n_max, axis=0)
+        u = policy.apply(params, plant.observe(s), window, horizon)[0]
+        s_next = plant.step(s, u)
+        return s_next, (plant.observe(s_next), u)
+
+    _, (xs, us) = jax.lax.scan(step, s0, jnp.arange(n_steps))
+    return xs, us
+
+
+def simulate_policy(plant: Plant, policy: Policy, params, table: np.ndarray, horizon: int,
+                    n_steps: int = N_STEPS) -> Trajectory:
+    """Run a learned policy in closed loop (one compiled scan) from the start of ``table``.
+
+    ``table`` holds r_0 .. r_{n_steps + n_max} (see ``plant.reference_from_path``).
+    """
+    _check_table(table, n_steps, policy.n_max)
+    x0 = plant.initial_state(table[0])
+    xs, us = _policy_rollout(plant, policy, params, plant.embed(jnp.asarray(x0, jnp.float32)),
+                             jnp.asarray(table, jnp.float32), horizon, n_steps)
+    return Trajectory(np.concatenate([x0[None], np.asarray(xs, float)]), np.asarray(us, float),
+                      np.asarray(table[: n_steps + 1], float))
+
+
+def simulate_controller(plant: Plant, controller, table: np.ndarray, horizon: int, n_steps: int = N_STEPS,
+                        step_fn=None, progress=None) -> Trajectory:
+    """Run any controller ``controller(x, reference[N]) -> (N, n_u)`` in closed loop, step by step.
+
+    For controllers that cannot be compiled (IPOPT) or run outside JAX (contact physics:
+    ``step_fn(s, u) -> s`` on the host).
+    """
+    _check_table(table, n_steps, horizon)
+    step_fn = step_fn or jax.jit(plant.step)
+    s = plant.embed(np.asarray(plant.initial_state(table[0]), float))
+    xs, us = [np.asarray(plant.observe(s), float)], []
+    for k in range(n_steps):
+        u = np.asarray(controller(xs[-1], table[k + 1: k + 1 + horizon]), float)[0]
+        s = step_fn(s, u)
+        xs.append(np.asarray(plant.observe(s), float))
+        us.append(u)
+        if progress is not None:
+            progress()
+    return Trajectory(np.stack(xs), np.stack(us), np.asarray(table[: n_steps + 1], float))
+
+
+def _check_table(table, n_steps, n_max):
+    if len(table) < n_steps + n_max + 1:
+        raise ValueError(f"reference table has {len(table)} rows; {n_steps} steps at horizon {n_max} need "
+                         f"{n_steps + n_max + 1}")
+
+
+def distance_to_curve(points: np.ndarray, curve: np.ndarray) -> np.ndarray:
+    """Distance of each point (k, 2) to the polyline ``curve`` (m, 2)."""
+    a, b = curve[:-1], curve[1:]
+    ab = b - a
+    t = np.clip(np.einsum("kmd,md->km", points[:, None] - a[None], ab) / np.maximum((ab**2).sum(1), 1e-12), 0, 1)
+    nearest = a[None] + t[..., None] * ab[None]
+    return np.sqrt(((points[:, None] - nearest) ** 2).sum(-1)).min(axis=1)
+
+
+def tracking_metrics(plant: Plant, trajectory: Trajectory, curve: np.ndarray) -> dict:
+    """SPEC §4 metrics over x_1..x_n against r_1..r_n: dy, dist, J, C, and diagnostics."""
+    from transmpc_mjx.ops import JAX_OPS
+
+    xs, us, refs = trajectory.states[1:], trajectory.actions, trajectory.reference[1:]
+    stage = np.asarray(jax.vmap(lambda x, r, u: plant.stage_cost(x, r, u, JAX_OPS))(
+        jnp.asarray(xs), jnp.asarray(refs), jnp.asarray(us)), float)
+    lateral = np.abs(xs[:, 1] - refs[:, 1])
+    dist = distance_to_curve(xs[:, :2], curve)
+    low, high = np.asarray(plant.u_low), np.asarray(plant.u_high)
+    at_bounds = np.isclose(us, low, atol=1e-3 * (high - low)) | np.isclose(us, high, atol=1e-3 * (high - low))
+    weights = np.asarray(plant.input_weights)
+    return {
+        "dy": float(lateral.mean()), "dist": float(dist.mean()), "J": float(stage.sum()),
+        "C": float((weights * us**2).sum()), "max_dy": float(lateral.max()), "max_dist": float(dist.max()),
+        "time_at_bounds": float(at_bounds.any(axis=1).mean()),
+        "finite": bool(np.all(np.isfinite(xs))),
+    }

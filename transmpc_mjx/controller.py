@@ -1,0 +1,75 @@
+"""Controllers: one call ``ctrl(state, reference) -> (N, n_u)`` for learned policies (and IPOPT).
+
+``load_controller(path)`` reads a run folder (config.json + policy/) and returns a
+:class:`Controller` that validates its inputs on the host, pads the reference to N_max, and runs
+one jit-compiled function for every horizon.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from transmpc_mjx.plants import get_plant
+from transmpc_mjx.policies import Policy, make_policy
+
+
+def check_inputs(state, reference, n_x: int, n_ref: int, n_max: int, fixed_horizon: int | None = None):
+    """Validate one (state, reference) pair; returns them as float64 numpy arrays.
+
+    Raises ValueError naming the problem: wrong shapes, horizon out of range, NaN or inf.
+    """
+    state = np.asarray(state, dtype=float)
+    reference = np.asarray(reference, dtype=float)
+    if state.shape != (n_x,):
+        raise ValueError(f"state must have shape ({n_x},), got {state.shape}")
+    if reference.ndim != 2 or reference.shape[1] != n_ref:
+        raise ValueError(f"reference must have shape (N, {n_ref}) with one row per step, got {reference.shape}")
+    horizon = reference.shape[0]
+    if fixed_horizon is not None and horizon != fixed_horizon:
+        raise ValueError(f"this controller was trained for horizon N = {fixed_horizon} only, got N = {horizon}")
+    if not 1 <= horizon <= n_max:
+        raise ValueError(f"horizon N = {horizon} (reference rows) is out of range 1..{n_max}")
+    if not np.all(np.isfinite(state)):
+        raise ValueError(f"state contains NaN or inf: {state}")
+    if not np.all(np.isfinite(reference)):
+        raise ValueError("reference contains NaN or inf")
+    return state, reference
+
+
+class Controller:
+    """A learned explicit MPC controller: state and N reference rows in, N actions out."""
+
+    def __init__(self, policy: Policy, params, name: str = "policy"):
+        self.policy, self.params, self.name = policy, params, name
+        self.plant = policy.plant
+        self.n_max = policy.n_max
+        self._apply = jax.jit(policy.apply)
+
+    def __call__(self, state, reference) -> np.ndarray:
+        state, reference = check_inputs(state, reference, self.plant.n_x, self.plant.n_ref, self.n_max,
+                                        self.policy.fixed_horizon)
+        horizon = reference.shape[0]
+        padded = np.concatenate([reference, np.repeat(reference[-1:], self.n_max - horizon, axis=0)], axis=0)
+        actions = self._apply(self.params, jnp.asarray(state, jnp.float32), jnp.asarray(padded, jnp.float32),
+                              horizon)
+        return np.asarray(actions)[:horizon].astype(float)
+
+
+def load_controller(path: str | Path) -> Controller:
+    """The controller trained in run folder ``path`` (``checkpoints/<plant>-<policy>-<preset>``)."""
+    from transmpc_mjx.training import checkpoint
+
+    path = Path(path)
+    if not path.is_dir():
+        raise ValueError(f"checkpoint folder {path} does not exist")
+    config = checkpoint.load_config(path)
+    plant = get_plant(config.plant, config.dynamics)
+    policy = make_policy(config.policy, plant, config.n_max, **config.model)
+    template = jax.eval_shape(policy.init, jax.random.PRNGKey(0))
+    params = checkpoint.load_policy_params(path)
+    if jax.tree.structure(params) != jax.tree.structure(template):
+        raise ValueError(f"{path}: saved parameters do not match the {config.policy!r} architecture of its config")
+    return Controller(policy, params, name=path.name)

@@ -1,0 +1,1 @@
+"""Evaluation studies: closed loop, open-loop accuracy against IPOPT, run time, reports."""

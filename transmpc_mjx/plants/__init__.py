@@ -1,0 +1,57 @@
+"""Plant registry: every plant is found by name, and the CLIs and tests enumerate it.
+
+Names are ``<plant>`` for the analytic model and ``<plant>`` with ``dynamics="mjx"`` for its MJX
+twin; a path to a plant spec file (``.toml``) loads a user's MJCF plant without library edits.
+"""
+from __future__ import annotations
+
+from typing import Callable
+
+from transmpc_mjx.plants.base import Plant
+
+_FACTORIES: dict[tuple[str, str], Callable[[], Plant]] = {}
+
+
+def register_plant(name: str, dynamics: str, factory: Callable[[], Plant]) -> None:
+    """Make ``factory`` loadable as ``get_plant(name, dynamics)``."""
+    _FACTORIES[(name, dynamics)] = factory
+
+
+def list_plants() -> list[tuple[str, str]]:
+    """All registered (name, dynamics) pairs, sorted."""
+    _register_builtin()
+    return sorted(_FACTORIES)
+
+
+def get_plant(name: str, dynamics: str = "analytic") -> Plant:
+    """Build the plant ``name`` on the ``dynamics`` backend ("analytic" or "mjx")."""
+    _register_builtin()
+    if name.endswith(".toml"):
+        from transmpc_mjx.plants.spec import load_spec_plant
+
+        if dynamics != "mjx":
+            raise ValueError(f"a plant spec file ({name}) describes an MJCF plant: use dynamics 'mjx'")
+        return load_spec_plant(name)
+    key = (name, dynamics)
+    if key not in _FACTORIES:
+        known = ", ".join(f"{n} ({d})" for n, d in sorted(_FACTORIES))
+        if any(n == name for n, _ in _FACTORIES):
+            raise ValueError(f"plant {name!r} has no {dynamics!r} dynamics; registered: {known}")
+        raise ValueError(f"unknown plant {name!r}; registered: {known}")
+    return _FACTORIES[key]()
+
+
+_BUILTIN_DONE = False
+
+
+def _register_builtin() -> None:
+    global _BUILTIN_DONE
+    if _BUILTIN_DONE:
+        return
+    _BUILTIN_DONE = True
+    from transmpc_mjx.plants import vehicle
+
+    register_plant("vehicle", "analytic", vehicle.make_vehicle)
+
+
+__all__ = ["Plant", "get_plant", "list_plants", "register_plant"]

@@ -1,0 +1,90 @@
+"""The plant interface: what training, evaluation and IPOPT need to know about a controlled system.
+
+A plant couples a model (how the simulation state evolves) with a tracking task (cost, reference
+tokens, reset distribution). Analytic plants write ``dynamics`` and ``stage_cost`` once over an
+:mod:`transmpc_mjx.ops` namespace, so JAX and CasADi evaluate the same source. MJX plants replace
+``step`` by MuJoCo physics and keep the same task.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import jax.numpy as jnp
+import numpy as np
+
+from transmpc_mjx.ops import JAX_OPS
+
+
+@dataclass(frozen=True, eq=False)
+class Plant:
+    """A controlled system with its tracking task.
+
+    Attributes:
+      name: registry name.
+      dt: control period in seconds.
+      state_names / input_names / reference_names: meaning of the policy state ``x``, the
+        action ``u`` and one reference token ``r``.
+      u_low, u_high: the input box.
+      stage_cost: ``(x_next, r, u, ops) -> scalar``; each action is charged with the state it
+        produces (SPEC §2).
+      features: ``(x, R) -> (state_features, reference_features)`` in JAX; what the policy sees.
+      reference_from_path: ``(path: Path, n_rows) -> (n_rows, n_ref)`` numpy reference table.
+      sample_training_reference: ``(key, length) -> (length, n_ref)`` JAX, the training family.
+      sample_initial_state: ``(key, r0) -> x0`` JAX, the training reset distribution.
+      initial_state: ``(r0) -> x0`` numpy, the closed-loop start on the reference.
+      dynamics: ``(x, u, ops) -> x_next`` analytic model, or None for a physics-only plant.
+      step: ``(s, u) -> s_next`` in JAX on the simulation state ``s``.
+      observe: ``s -> x``, the policy state of a simulation state.
+      embed: ``x -> s``, a simulation state whose observation is ``x`` (resets, closed loop).
+      check_state: ``x -> bool`` JAX, False where the state left the model's validity.
+      input_weights: the quadratic weights of the actions in the stage cost (effort metric C).
+    """
+
+    name: str
+    dt: float
+    state_names: tuple[str, ...]
+    input_names: tuple[str, ...]
+    reference_names: tuple[str, ...]
+    u_low: tuple[float, ...]
+    u_high: tuple[float, ...]
+    stage_cost: Callable[..., Any]
+    features: Callable[..., Any]
+    reference_from_path: Callable[..., np.ndarray]
+    sample_training_reference: Callable[..., Any]
+    sample_initial_state: Callable[..., Any]
+    initial_state: Callable[..., np.ndarray]
+    check_state: Callable[..., Any]
+    dynamics: Callable[..., Any] | None = None
+    step: Callable[..., Any] | None = None
+    observe: Callable[..., Any] = lambda s: s
+    embed: Callable[..., Any] = lambda x: x
+    input_weights: tuple[float, ...] = ()
+    dynamics_kind: str = "analytic"
+    extra: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.step is None:
+            if self.dynamics is None:
+                raise ValueError(f"plant {self.name!r} needs either dynamics or step")
+            dynamics = self.dynamics
+            object.__setattr__(self, "step", lambda s, u: dynamics(s, u, JAX_OPS))
+
+    @property
+    def n_x(self) -> int:
+        return len(self.state_names)
+
+    @property
+    def n_u(self) -> int:
+        return len(self.input_names)
+
+    @property
+    def n_ref(self) -> int:
+        return len(self.reference_names)
+
+    def jax_cost(self, x_next, r, u):
+        """Stage cost evaluated by JAX."""
+        return self.stage_cost(x_next, r, u, JAX_OPS)
+
+    def clip_action(self, u):
+        return jnp.clip(u, jnp.asarray(self.u_low), jnp.asarray(self.u_high))

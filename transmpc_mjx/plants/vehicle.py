@@ -1,0 +1,97 @@
+"""The analytic vehicle of SPEC §1-2: Ge et al.'s discrete dynamic bicycle and its tracking cost.
+
+``dynamics`` and ``stage_cost`` are the single source of the model: JAX evaluates them for
+training, CasADi for IPOPT. The policy sees the reference in the vehicle's own frame (position
+and heading errors, speeds), so a controller trained near the origin works anywhere on a map.
+"""
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from transmpc_mjx import references
+from transmpc_mjx.plants.base import Plant
+
+T = 0.1
+MASS, IZ, LF, LR = 1412.0, 1536.7, 1.06, 1.85
+KF, KR = -128915.5, -85943.6
+U_LOW, U_HIGH = (-3.0, -0.52), (3.0, 0.52)
+STATE_WEIGHTS = (0.2, 0.3, 0.2, 0.3)  # px, py, phi, vx against the reference
+VY_WEIGHT, W_WEIGHT, U_WEIGHTS = 0.1, 0.1, (0.05, 0.05)
+
+
+def dynamics(x, u, ops):
+    """x' = f(x, u): the discrete bicycle model with linear tyres (SPEC §1)."""
+    px, py, phi, vx, vy, w = (x[i] for i in range(6))
+    ax, delta = u[0], u[1]
+    c, s = ops.cos(phi), ops.sin(phi)
+    vy_next = (MASS * vx * vy + T * (LF * KF - LR * KR) * w - T * KF * delta * vx - T * MASS * vx**2 * w) / (
+        MASS * vx - T * (KF + KR))
+    w_next = (IZ * vx * w + T * (LF * KF - LR * KR) * vy - T * LF * KF * delta * vx) / (
+        IZ * vx - T * (LF**2 * KF + LR**2 * KR))
+    return ops.stack([px + T * (vx * c - vy * s), py + T * (vy * c + vx * s), phi + T * w,
+                      vx + T * ax, vy_next, w_next])
+
+
+def stage_cost(x_next, r, u, ops):
+    """l(x_{i+1}, r_{t+i+1}, u_i) of SPEC §2 (``ops`` unused: the cost is polynomial)."""
+    del ops
+    tracking = sum(wt * (x_next[i] - r[i]) ** 2 for i, wt in enumerate(STATE_WEIGHTS))
+    return (tracking + VY_WEIGHT * x_next[4] ** 2 + W_WEIGHT * x_next[5] ** 2
+            + U_WEIGHTS[0] * u[0] ** 2 + U_WEIGHTS[1] * u[1] ** 2)
+
+
+def features(x, reference):
+    """Policy inputs in the vehicle frame: state [vx, vy, w]; per token the reference position
+    ahead/left of the car, the heading error, the speed error and the reference speed."""
+    px, py, phi, vx, vy, w = (x[i] for i in range(6))
+    c, s = jnp.cos(phi), jnp.sin(phi)
+    dx, dy = reference[:, 0] - px, reference[:, 1] - py
+    ahead = c * dx + s * dy
+    left = -s * dx + c * dy
+    state_features = jnp.stack([vx / 5.0 - 1.0, vy / 0.5, w / 0.5])
+    reference_features = jnp.stack([ahead / 10.0, left / 2.0, (reference[:, 2] - phi) / 0.5,
+                                    (reference[:, 3] - vx) / 2.0, reference[:, 3] / 5.0 - 1.0], axis=1)
+    return state_features, reference_features
+
+
+def initial_state(r0) -> np.ndarray:
+    """Start exactly on the reference (SPEC §4): [rx, ry, rphi, rv, 0, 0]."""
+    return np.array([r0[0], r0[1], r0[2], r0[3], 0.0, 0.0])
+
+
+def sample_initial_state(key, r0):
+    """Training resets: a perturbed start around the first reference row (never vx < 0.5)."""
+    k = jax.random.uniform(key, (6,), minval=-1.0, maxval=1.0)
+    return jnp.stack([r0[0] + 1.5 * k[0], r0[1] + 1.5 * k[1], r0[2] + 0.4 * k[2],
+                      jnp.maximum(r0[3] + 2.0 * k[3], 0.5), 0.4 * k[4], 0.4 * k[5]])
+
+
+def check_state(x):
+    """True while the state is finite and inside the model's validity (vx >= 0, SPEC §1)."""
+    return jnp.all(jnp.isfinite(x)) & (x[3] >= 0.0)
+
+
+def sample_training_reference(key, length):
+    return references.sample_curvature_path(key, length, T)
+
+
+def reference_from_path(path: references.Path, n_rows: int) -> np.ndarray:
+    """The reference table ``[rx, ry, rphi, rv]`` of a path, ``n_rows`` long."""
+    return references.extend_rows(path.rows, n_rows, path.dt)
+
+
+def make_vehicle() -> Plant:
+    return Plant(
+        name="vehicle", dt=T,
+        state_names=("px", "py", "phi", "vx", "vy", "w"),
+        input_names=("ax", "delta"),
+        reference_names=("rx", "ry", "rphi", "rv"),
+        u_low=U_LOW, u_high=U_HIGH, input_weights=U_WEIGHTS,
+        dynamics=dynamics, stage_cost=stage_cost, features=features,
+        reference_from_path=reference_from_path,
+        sample_training_reference=sample_training_reference,
+        sample_initial_state=sample_initial_state,
+        initial_state=initial_state, check_state=check_state,
+    )

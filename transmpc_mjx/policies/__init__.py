@@ -1,0 +1,76 @@
+"""Policy registry: every architecture maps (state, padded reference, horizon) to N_max actions.
+
+A :class:`Policy` pairs a Flax module with the plant's feature map, so every policy has the same
+pure call ``policy.apply(params, x, reference, horizon) -> (n_max, n_u)`` (rows >= horizon are
+padding). Architectures register a builder; the CLIs and tests enumerate :func:`list_policies`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+
+from transmpc_mjx.plants.base import Plant
+
+_BUILDERS: dict[str, Callable[..., Any]] = {}
+
+
+def register_policy(name: str, builder: Callable[..., Any]) -> None:
+    """``builder(plant, n_max, **sizes) -> flax module`` called as module(state_f, ref_f, horizon)."""
+    _BUILDERS[name] = builder
+
+
+def list_policies() -> list[str]:
+    _register_builtin()
+    return sorted(_BUILDERS)
+
+
+@dataclass(frozen=True, eq=False)
+class Policy:
+    """A policy architecture bound to a plant and a maximum horizon."""
+
+    name: str
+    plant: Plant
+    n_max: int
+    module: Any
+    fixed_horizon: int | None = None  # set for architectures that only serve one N (MPC-MLP)
+
+    def init(self, key):
+        x = jnp.zeros(self.plant.n_x)
+        reference = jnp.zeros((self.n_max, self.plant.n_ref))
+        return self.module.init(key, *self.plant.features(x, reference), self.n_max)
+
+    def apply(self, params, x, reference, horizon):
+        """Actions (n_max, n_u) for policy state ``x`` and padded reference (n_max, n_ref)."""
+        return self.module.apply(params, *self.plant.features(x, reference), horizon)
+
+
+def make_policy(name: str, plant: Plant, n_max: int, **sizes) -> Policy:
+    """Build the registered architecture ``name`` for ``plant`` (sizes from the config)."""
+    _register_builtin()
+    if name not in _BUILDERS:
+        raise ValueError(f"unknown policy {name!r}; registered: {', '.join(sorted(_BUILDERS))}")
+    module = _BUILDERS[name](plant, n_max, **sizes)
+    return Policy(name=name, plant=plant, n_max=n_max, module=module,
+                  fixed_horizon=getattr(module, "fixed_horizon", None))
+
+
+def count_parameters(params) -> int:
+    return int(sum(x.size for x in jax.tree.leaves(params)))
+
+
+_BUILTIN_DONE = False
+
+
+def _register_builtin() -> None:
+    global _BUILTIN_DONE
+    if _BUILTIN_DONE:
+        return
+    _BUILTIN_DONE = True
+    from transmpc_mjx.policies.transmpc import TransMPC
+
+    register_policy("transmpc", lambda plant, n_max, d_embed=256, n_heads=4, d_ff=256, n_layers=3, **_: TransMPC(
+        n_u=plant.n_u, n_max=n_max, u_low=plant.u_low, u_high=plant.u_high,
+        d_embed=d_embed, n_heads=n_heads, d_ff=d_ff, n_layers=n_layers))

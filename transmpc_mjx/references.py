@@ -1,0 +1,199 @@
+"""Reference paths (SPEC §3): the benchmark paths, user CSV paths, and the training family.
+
+A :class:`Path` is a time-parameterised reference sampled at the control period: rows
+``[x, y, phi, v]`` at ``t = k T``. Benchmark paths are evaluation data only; training draws from
+:func:`sample_curvature_path`, a random family of sines, lane changes, arcs and speed changes.
+"""
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path as FilePath
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+BUILTIN_PATHS = ("sine", "dlc")
+
+
+@dataclass(frozen=True)
+class Path:
+    """A reference sampled every ``dt`` seconds; ``rows[k] = [x, y, phi, v]`` at ``t = k dt``.
+
+    ``curve`` is a dense polyline of the geometric path, used for the distance-to-path metric.
+    """
+
+    name: str
+    dt: float
+    rows: np.ndarray
+    curve: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+
+def _sine_y(x):
+    return 1.5 * np.sin(2 * np.pi * x / 50.0), 1.5 * 2 * np.pi / 50.0 * np.cos(2 * np.pi * x / 50.0)
+
+
+def _dlc_y(x):
+    x = np.asarray(x, dtype=float)
+    y = np.zeros_like(x)
+    dy = np.zeros_like(x)
+    up = (x >= 25) & (x < 45)
+    y[up] = 1.75 * (1 - np.cos(np.pi * (x[up] - 25) / 20))
+    dy[up] = 1.75 * np.pi / 20 * np.sin(np.pi * (x[up] - 25) / 20)
+    hold = (x >= 45) & (x < 70)
+    y[hold] = 3.5
+    down = (x >= 70) & (x < 90)
+    y[down] = 1.75 * (1 + np.cos(np.pi * (x[down] - 70) / 20))
+    dy[down] = -1.75 * np.pi / 20 * np.sin(np.pi * (x[down] - 70) / 20)
+    return y, dy
+
+
+_LATERAL_PROFILES = {"sine": _sine_y, "dlc": _dlc_y}
+
+
+def builtin_path(name: str, n_rows: int, dt: float = 0.1, speed: float = 5.0) -> Path:
+    """The benchmark path ``name`` (``sine`` or ``dlc``) with ``n_rows`` samples from t = 0."""
+    if name not in _LATERAL_PROFILES:
+        raise ValueError(f"unknown path {name!r}; built-in paths are {BUILTIN_PATHS} or a CSV file")
+    profile = _LATERAL_PROFILES[name]
+    t = np.arange(n_rows) * dt
+    x = speed * t
+    y, dy = profile(x)
+    rows = np.stack([x, y, np.arctan(dy), np.full_like(x, speed)], axis=1)
+    dense_x = np.linspace(x[0] - 1.0, x[-1] + 1.0, 20 * n_rows)
+    curve = np.stack([dense_x, profile(dense_x)[0]], axis=1)
+    return Path(name=name, dt=dt, rows=rows, curve=curve)
+
+
+def load_csv_path(file: str | FilePath, dt: float = 0.1) -> Path:
+    """Read a user path CSV with header ``t,x,y[,phi][,v]`` and resample it every ``dt``.
+
+    Without ``phi`` the heading is the unwrapped tangent; without ``v`` the speed comes from the
+    spacing. Rejects missing columns, non-monotone time, NaN and fewer than two rows.
+    """
+    file = FilePath(file)
+    if not file.is_file():
+        raise ValueError(f"path file {file} does not exist")
+    with file.open(newline="") as fh:
+        reader = csv.DictReader(fh)
+        header = [h.strip() for h in (reader.fieldnames or [])]
+        reader.fieldnames = header
+        missing = [c for c in ("t", "x", "y") if c not in header]
+        if missing:
+            raise ValueError(f"path file {file}: missing column(s) {missing}; header must be t,x,y[,phi][,v]")
+        columns = {c: [] for c in ("t", "x", "y", "phi", "v") if c in header}
+        for line_no, row in enumerate(reader, start=2):
+            for c in columns:
+                value = (row.get(c) or "").strip()
+                try:
+                    columns[c].append(float(value))
+                except ValueError:
+                    raise ValueError(f"path file {file}, line {line_no}: column {c!r} is not a number: {value!r}") from None
+    data = {c: np.asarray(v, dtype=float) for c, v in columns.items()}
+    n = len(data["t"])
+    if n < 2:
+        raise ValueError(f"path file {file}: needs at least two rows, found {n}")
+    for c, v in data.items():
+        if not np.all(np.isfinite(v)):
+            bad = int(np.argmax(~np.isfinite(v))) + 2
+            raise ValueError(f"path file {file}, line {bad}: column {c!r} is NaN or infinite")
+    if np.any(np.diff(data["t"]) <= 0):
+        bad = int(np.argmax(np.diff(data["t"]) <= 0)) + 3
+        raise ValueError(f"path file {file}, line {bad}: time t must increase strictly")
+    t_new = np.arange(data["t"][0], data["t"][-1] + 1e-9, dt)
+    x = np.interp(t_new, data["t"], data["x"])
+    y = np.interp(t_new, data["t"], data["y"])
+    if "phi" in data:
+        phi = np.interp(t_new, data["t"], np.unwrap(data["phi"]))
+    else:
+        dx, dy = np.gradient(data["x"], data["t"]), np.gradient(data["y"], data["t"])
+        phi = np.interp(t_new, data["t"], np.unwrap(np.arctan2(dy, dx)))
+    if "v" in data:
+        v = np.interp(t_new, data["t"], data["v"])
+    else:
+        speed = np.hypot(np.gradient(data["x"], data["t"]), np.gradient(data["y"], data["t"]))
+        v = np.interp(t_new, data["t"], speed)
+    rows = np.stack([x, y, phi, v], axis=1)
+    if len(rows) < 2:
+        raise ValueError(f"path file {file}: spans less than one control period ({dt} s)")
+    curve = np.stack([data["x"], data["y"]], axis=1)
+    return Path(name=file.stem, dt=dt, rows=rows, curve=curve)
+
+
+def extend_rows(rows: np.ndarray, n_rows: int, dt: float) -> np.ndarray:
+    """Extend a reference table to ``n_rows`` by driving straight on at its last heading and speed,
+    so a controller near the end of a path still sees a full horizon."""
+    rows = np.asarray(rows, dtype=float)
+    if len(rows) >= n_rows:
+        return rows[:n_rows]
+    extra = np.arange(1, n_rows - len(rows) + 1) * dt
+    x, y, phi, v = rows[-1]
+    tail = np.stack([x + v * extra * np.cos(phi), y + v * extra * np.sin(phi),
+                     np.full_like(extra, phi), np.full_like(extra, v)], axis=1)
+    return np.concatenate([rows, tail], axis=0)
+
+
+def resolve_path(spec: str, n_rows: int, dt: float = 0.1) -> Path:
+    """A built-in path name or a CSV file, as a :class:`Path` of at least ``n_rows`` rows."""
+    if spec in BUILTIN_PATHS:
+        return builtin_path(spec, n_rows, dt)
+    if spec.endswith(".csv") or FilePath(spec).exists():
+        path = load_csv_path(spec, dt)
+        return Path(name=path.name, dt=dt, rows=extend_rows(path.rows, max(n_rows, len(path)), dt), curve=path.curve)
+    raise ValueError(f"unknown path {spec!r}: use one of {BUILTIN_PATHS} or a CSV file with header t,x,y[,phi][,v]")
+
+
+# --------------------------------------------------------------------------- training family
+def _smoothstep(z):
+    z = jnp.clip(z, 0.0, 1.0)
+    return z * z * (3 - 2 * z)
+
+
+def sample_curvature_path(key, length: int, dt: float, speed_range=(3.0, 8.0), max_curvature=0.12):
+    """A random reference of ``length`` rows ``[x, y, phi, v]`` from a curvature profile.
+
+    The curvature along the arc length is a random mixture of a sine (amplitude 0-2.5 m laterally,
+    wavelength 25-120 m), two smooth lane changes (+-4.5 m over 12-40 m), and a constant arc
+    (|kappa| <= 0.08 1/m); the speed ramps once between two values in ``speed_range``. Every
+    component is switched on at random, so straight roads, pure sines, double lane changes and
+    arcs all appear. Integrated with the trapezoid rule, so heading and position agree.
+    """
+    keys = jax.random.split(key, 12)
+    u = lambda k, lo, hi, shape=(): jax.random.uniform(k, shape, minval=lo, maxval=hi)
+    on = jax.random.bernoulli(keys[0], 0.6, (4,)).astype(jnp.float32)
+
+    t = jnp.arange(length) * dt
+    v0 = u(keys[1], *speed_range)
+    v1 = jnp.where(jax.random.bernoulli(keys[2], 0.5), u(keys[3], *speed_range), v0)
+    t_change, ramp = u(keys[4], 0.0, length * dt), u(keys[5], 2.0, 6.0)
+    v = v0 + (v1 - v0) * _smoothstep((t - t_change) / ramp)
+    ds = v * dt
+    s = jnp.concatenate([jnp.zeros(1), jnp.cumsum(0.5 * (ds[1:] + ds[:-1]))])
+
+    wavelength = u(keys[6], 25.0, 120.0)
+    k_sine = u(keys[7], 0.0, 2.5) * (2 * jnp.pi / wavelength) ** 2
+    kappa = on[0] * k_sine * jnp.sin(2 * jnp.pi * s / wavelength + u(keys[8], 0, 2 * jnp.pi))
+    lane = jax.random.uniform(keys[9], (2, 3))
+    for i in range(2):
+        height = (lane[i, 0] * 9.0 - 4.5)
+        span = 12.0 + 28.0 * lane[i, 1]
+        start = lane[i, 2] * jnp.maximum(s[-1] - span, 1.0)
+        z = (s - start) / span
+        inside = (z >= 0) & (z < 1)
+        kappa += on[1 + i] * jnp.where(inside, 0.5 * height * (jnp.pi / span) ** 2 * jnp.cos(jnp.pi * z), 0.0)
+    arc = jax.random.uniform(keys[10], (3,))
+    arc_start, arc_len = arc[0] * s[-1], 10.0 + 60.0 * arc[1]
+    in_arc = (s >= arc_start) & (s < arc_start + arc_len)
+    kappa += on[3] * jnp.where(in_arc, (arc[2] * 0.16 - 0.08), 0.0)
+    kappa = jnp.clip(kappa, -max_curvature, max_curvature)
+
+    dphi = 0.5 * (kappa[1:] + kappa[:-1]) * (s[1:] - s[:-1])
+    phi = jnp.concatenate([jnp.zeros(1), jnp.cumsum(dphi)])
+    cx, cy = jnp.cos(phi) * v, jnp.sin(phi) * v
+    x = jnp.concatenate([jnp.zeros(1), jnp.cumsum(0.5 * (cx[1:] + cx[:-1]) * dt)])
+    y = jnp.concatenate([jnp.zeros(1), jnp.cumsum(0.5 * (cy[1:] + cy[:-1]) * dt)])
+    return jnp.stack([x, y, phi, v], axis=1)

@@ -1,0 +1,104 @@
+"""Training configuration: one frozen dataclass, named presets, JSON round trip."""
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Every value that affects a training result (recorded beside each checkpoint).
+
+    Attributes:
+      plant / dynamics / policy: registry names ("vehicle", "analytic"|"mjx", "transmpc").
+      preset: the preset these values came from (informational).
+      n_max: maximum horizon N_max.
+      model: architecture sizes passed to the policy builder.
+      n_envs: parallel environments in the sampling phase.
+      episode_len: M, steps between resets of each environment.
+      buffer_size: replay buffer capacity (states with their reference windows).
+      batch_size: states per learning step (each with its own N ~ U[1, N_max]).
+      steps: learning iterations; each iteration is one sampling step of every environment
+        followed by one gradient step.
+      learning_rate / final_learning_rate: Adam step size, cosine-decayed to the final value.
+      grad_clip: global gradient-norm clip.
+      chunk: iterations compiled into one device call (the host logs and saves between chunks).
+      checkpoint_every: iterations between checkpoints (a multiple of ``chunk``).
+      seed: everything random derives from it.
+    """
+
+    plant: str = "vehicle"
+    dynamics: str = "analytic"
+    policy: str = "transmpc"
+    preset: str = "default"
+    n_max: int = 20
+    model: dict = field(default_factory=lambda: {"d_embed": 64, "n_heads": 4, "d_ff": 128, "n_layers": 2})
+    n_envs: int = 128
+    episode_len: int = 100
+    buffer_size: int = 50_000
+    batch_size: int = 256
+    steps: int = 6000
+    learning_rate: float = 1e-3
+    final_learning_rate: float = 5e-5
+    grad_clip: float = 1.0
+    chunk: int = 200
+    checkpoint_every: int = 1000
+    seed: int = 0
+
+    def __post_init__(self):
+        problems = []
+        for name in ("n_max", "n_envs", "episode_len", "buffer_size", "batch_size", "steps", "chunk",
+                     "checkpoint_every"):
+            if int(getattr(self, name)) < 1:
+                problems.append(f"{name} must be >= 1 (got {getattr(self, name)})")
+        if self.checkpoint_every % self.chunk:
+            problems.append(f"checkpoint_every ({self.checkpoint_every}) must be a multiple of chunk ({self.chunk})")
+        if self.steps % self.chunk:
+            problems.append(f"steps ({self.steps}) must be a multiple of chunk ({self.chunk})")
+        if self.buffer_size < self.n_envs:
+            problems.append(f"buffer_size ({self.buffer_size}) must hold at least one step of n_envs ({self.n_envs})")
+        if not self.learning_rate > 0:
+            problems.append("learning_rate must be positive")
+        if problems:
+            raise ValueError("invalid training config: " + "; ".join(problems))
+
+    def replace(self, **changes) -> "TrainConfig":
+        unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
+        if unknown:
+            raise ValueError(f"unknown config option(s): {sorted(unknown)}")
+        return dataclasses.replace(self, **changes)
+
+    def to_json(self) -> str:
+        return json.dumps(dataclasses.asdict(self), indent=2, sort_keys=True)
+
+    @classmethod
+    def from_json(cls, text: str) -> "TrainConfig":
+        data = json.loads(text)
+        unknown = set(data) - {f.name for f in dataclasses.fields(cls)}
+        if unknown:
+            raise ValueError(f"config has unknown field(s) {sorted(unknown)}")
+        return cls(**data)
+
+
+PRESETS: dict[str, dict] = {
+    # Sized for a 2-core laptop CPU: about 15 minutes, and a controller that tracks sine and dlc.
+    "default": {},
+    # The paper's scale (d_embed 256, 4 heads, feed-forward 256), for a GPU.
+    "paper": {"model": {"d_embed": 256, "n_heads": 4, "d_ff": 256, "n_layers": 3}, "n_envs": 1024,
+              "buffer_size": 500_000, "batch_size": 2048, "steps": 20_000, "chunk": 500,
+              "checkpoint_every": 2500},
+    # A few seconds of compilation and training: for tests and CLI smoke runs.
+    "tiny": {"model": {"d_embed": 16, "n_heads": 2, "d_ff": 16, "n_layers": 1}, "n_max": 8, "n_envs": 16,
+             "episode_len": 20, "buffer_size": 2048, "batch_size": 32, "steps": 40, "chunk": 20,
+             "checkpoint_every": 20},
+}
+
+
+def preset_config(preset: str, **overrides) -> TrainConfig:
+    """The config of ``preset`` with ``overrides`` applied (None values are ignored)."""
+    if preset not in PRESETS:
+        raise ValueError(f"unknown preset {preset!r}; choose from {sorted(PRESETS)}")
+    values = {**PRESETS[preset], "preset": preset}
+    values.update({k: v for k, v in overrides.items() if v is not None})
+    return TrainConfig().replace(**values)

@@ -1,0 +1,146 @@
+"""Algorithm 1 of the paper as one compiled function per chunk of iterations.
+
+Each iteration: every environment applies the first action of the current policy and its new
+state (with its reference window) enters the replay buffer, environments reset every M steps or
+when they leave the model's validity; then one Adam step on the mean N-step cost V of a minibatch
+of buffered states, each with its own horizon N ~ U[1, N_max]. ``lax.scan`` runs ``chunk``
+iterations per device call, so the host only logs and checkpoints.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from transmpc_mjx.cost import rollout_cost
+from transmpc_mjx.plants import Plant
+from transmpc_mjx.policies import Policy
+from transmpc_mjx.training.buffer import ReplayBuffer
+from transmpc_mjx.training.config import TrainConfig
+
+
+@struct.dataclass
+class Environments:
+    states: jax.Array    # (n_envs, n_s)
+    tables: jax.Array    # (n_envs, episode_len + n_max + 1, n_ref) reference rows of each episode
+    t: jax.Array         # (n_envs,) row of ``tables`` the current state belongs to
+    horizons: jax.Array  # (n_envs,) horizon used for acting in this episode
+
+
+@struct.dataclass
+class TrainState:
+    params: Any
+    opt_state: Any
+    envs: Environments
+    buffer: ReplayBuffer
+    key: jax.Array
+    step: jax.Array
+
+
+def make_optimizer(config: TrainConfig) -> optax.GradientTransformation:
+    schedule = optax.cosine_decay_schedule(config.learning_rate, config.steps,
+                                           alpha=config.final_learning_rate / config.learning_rate)
+    return optax.chain(optax.clip_by_global_norm(config.grad_clip), optax.adam(schedule))
+
+
+def reference_window(table, t, n_max: int):
+    """Tokens r_{t+1} .. r_{t+n_max} from an episode's reference table."""
+    return jax.lax.dynamic_slice_in_dim(table, t + 1, n_max, axis=0)
+
+
+def sample_horizons(key, shape, policy: Policy):
+    if policy.fixed_horizon is not None:
+        return jnp.full(shape, policy.fixed_horizon, jnp.int32)
+    return jax.random.randint(key, shape, 1, policy.n_max + 1)
+
+
+class Trainer:
+    """Builds the pure functions of a training run: ``init(key)`` and ``run_chunk(state)``."""
+
+    def __init__(self, config: TrainConfig, plant: Plant, policy: Policy):
+        self.config, self.plant, self.policy = config, plant, policy
+        self.optimizer = make_optimizer(config)
+        self.table_len = config.episode_len + config.n_max + 1
+        self.run_chunk = jax.jit(self._run_chunk, donate_argnums=0)
+
+    # ----------------------------------------------------------------- environments
+    def _reset_one(self, key):
+        k_ref, k_state, k_h = jax.random.split(key, 3)
+        table = self.plant.sample_training_reference(k_ref, self.table_len)
+        state = self.plant.embed(self.plant.sample_initial_state(k_state, table[0]))
+        return state, table, sample_horizons(k_h, (), self.policy)
+
+    def _reset(self, key, n):
+        states, tables, horizons = jax.vmap(self._reset_one)(jax.random.split(key, n))
+        return Environments(states=states, tables=tables, t=jnp.zeros(n, jnp.int32), horizons=horizons)
+
+    def _windows(self, envs: Environments):
+        return jax.vmap(reference_window, in_axes=(0, 0, None))(envs.tables, envs.t, self.config.n_max)
+
+    def _act(self, params, envs: Environments):
+        def first_action(s, reference, horizon):
+            return self.policy.apply(params, self.plant.observe(s), reference, horizon)[0]
+        return jax.vmap(first_action)(envs.states, self._windows(envs), envs.horizons)
+
+    def _sample_phase(self, params, envs: Environments, key):
+        actions = self._act(params, envs)
+        stepped = Environments(states=jax.vmap(self.plant.step)(envs.states, actions), tables=envs.tables,
+                               t=envs.t + 1, horizons=envs.horizons)
+        valid = jax.vmap(lambda s: self.plant.check_state(self.plant.observe(s)))(stepped.states)
+        done = (~valid) | (stepped.t >= self.config.episode_len)
+        fresh = self._reset(key, envs.t.shape[0])
+        envs = jax.tree.map(lambda a, b: jnp.where(done.reshape(done.shape + (1,) * (a.ndim - 1)), a, b),
+                            fresh, stepped)
+        return envs, jnp.mean(~valid)
+
+    # ----------------------------------------------------------------- learning
+    def loss(self, params, states, references, horizons):
+        def cost(s, reference, horizon):
+            actions = self.policy.apply(params, self.plant.observe(s), reference, horizon)
+            return rollout_cost(self.plant, s, actions, reference, horizon)[0]
+        values = jax.vmap(cost)(states, references, horizons)
+        return values.mean(), values
+
+    def _learn_phase(self, params, opt_state, buffer: ReplayBuffer, key):
+        k_batch, k_h = jax.random.split(key)
+        states, references = buffer.sample(k_batch, self.config.batch_size)
+        horizons = sample_horizons(k_h, (self.config.batch_size,), self.policy)
+        (loss, values), grads = jax.value_and_grad(self.loss, has_aux=True)(params, states, references, horizons)
+        updates, new_opt_state = self.optimizer.update(grads, opt_state, params)
+        new_params = optax.apply_updates(params, updates)
+        finite = jnp.isfinite(loss) & jnp.all(jnp.array([jnp.all(jnp.isfinite(g)) for g in jax.tree.leaves(grads)]))
+        keep = lambda new, old: jax.tree.map(lambda a, b: jnp.where(finite, a, b), new, old)
+        metrics = {"loss": loss, "cost_per_step": jnp.mean(values / horizons),
+                   "grad_norm": optax.global_norm(grads), "skipped": 1.0 - finite}
+        return keep(new_params, params), keep(new_opt_state, opt_state), metrics
+
+    # ----------------------------------------------------------------- the run
+    def init(self, key) -> TrainState:
+        k_params, k_envs, k_fill, k_run = jax.random.split(key, 4)
+        params = self.policy.init(k_params)
+        envs = self._reset(k_envs, self.config.n_envs)
+        n_s = envs.states.shape[1]
+        buffer = ReplayBuffer.empty(self.config.buffer_size, n_s, self.config.n_max, self.plant.n_ref)
+        seed_envs = self._reset(k_fill, min(self.config.buffer_size, 8 * self.config.batch_size))
+        buffer = buffer.add(seed_envs.states, self._windows(seed_envs))
+        return TrainState(params=params, opt_state=self.optimizer.init(params), envs=envs, buffer=buffer,
+                          key=k_run, step=jnp.zeros((), jnp.int32))
+
+    def _iteration(self, state: TrainState, _):
+        key, k_reset, k_learn = jax.random.split(state.key, 3)
+        envs, invalid = self._sample_phase(state.params, state.envs, k_reset)
+        buffer = state.buffer.add(envs.states, self._windows(envs))
+        params, opt_state, metrics = self._learn_phase(state.params, state.opt_state, buffer, k_learn)
+        metrics["invalid_env_fraction"] = invalid
+        return TrainState(params=params, opt_state=opt_state, envs=envs, buffer=buffer, key=key,
+                          step=state.step + 1), metrics
+
+    def _run_chunk(self, state: TrainState):
+        state, metrics = jax.lax.scan(self._iteration, state, None, length=self.config.chunk)
+        summary = {k: jnp.mean(v) for k, v in metrics.items()}
+        summary["loss_last"] = metrics["loss"][-1]
+        summary["skipped"] = jnp.sum(metrics["skipped"])
+        return state, summary

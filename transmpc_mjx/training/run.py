@@ -1,0 +1,89 @@
+"""``train(config, run_dir)``: the whole training run behind one call, with checkpoints and resume."""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import jax
+import numpy as np
+
+from transmpc_mjx.plants import get_plant
+from transmpc_mjx.policies import Policy, count_parameters, make_policy
+from transmpc_mjx.training import checkpoint
+from transmpc_mjx.training.config import TrainConfig
+from transmpc_mjx.training.loop import Trainer, TrainState
+
+
+@dataclass
+class TrainResult:
+    config: TrainConfig
+    policy: Policy
+    params: dict
+    metrics: list[dict]
+    state: TrainState
+
+
+def build(config: TrainConfig) -> tuple[Policy, Trainer]:
+    """The policy and trainer a config describes (validates plant and policy names)."""
+    plant = get_plant(config.plant, config.dynamics)
+    policy = make_policy(config.policy, plant, config.n_max, **config.model)
+    return policy, Trainer(config, plant, policy)
+
+
+def train(config: TrainConfig, run_dir: str | Path | None = None, resume: bool = False,
+          callback: Callable[[dict], None] | None = None, stop_after: int | None = None) -> TrainResult:
+    """Train a policy; checkpoint into ``run_dir`` every ``config.checkpoint_every`` iterations.
+
+    Args:
+      config: the run's configuration.
+      run_dir: folder for config, checkpoints, policy and log (None: nothing is written).
+      resume: continue from the last checkpoint in ``run_dir`` (its config must equal ``config``).
+      callback: called with each chunk's metrics (the CLI draws its progress bar from it).
+      stop_after: stop after this many iterations in total (simulates an interrupted run).
+    Returns:
+      the policy, its final parameters, per-chunk metrics and the final training state.
+    """
+    policy, trainer = build(config)
+    state = trainer.init(jax.random.PRNGKey(config.seed))
+    manager = None
+    if run_dir is not None:
+        run_dir = Path(run_dir)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        if resume:
+            saved = checkpoint.load_config(run_dir)
+            if saved != config:
+                raise ValueError(f"cannot resume {run_dir}: its config differs from the requested one "
+                                 f"(saved {saved.to_json()})")
+        elif (run_dir / checkpoint.STATE_DIR).exists():
+            raise ValueError(f"{run_dir} already holds a run: pass resume=True (--resume) or choose another folder")
+        checkpoint.save_config(run_dir, config)
+        manager = checkpoint.state_manager(run_dir)
+        if resume:
+            restored = checkpoint.restore_train_state(manager, state)
+            if restored is None:
+                raise ValueError(f"cannot resume {run_dir}: it holds no checkpoint yet")
+            state = restored
+            checkpoint.truncate_log(run_dir, int(state.step))
+    metrics: list[dict] = []
+    total = config.steps if stop_after is None else min(stop_after, config.steps)
+    while int(state.step) < total:
+        started = time.perf_counter()
+        state, summary = trainer.run_chunk(state)
+        record = {k: float(v) for k, v in jax.device_get(summary).items()}
+        record.update(step=int(state.step), seconds=time.perf_counter() - started,
+                      parameters=count_parameters(state.params))
+        metrics.append(record)
+        if run_dir is not None:
+            checkpoint.append_log(run_dir, record)
+            if record["step"] % config.checkpoint_every == 0 or record["step"] == config.steps:
+                checkpoint.save_train_state(manager, record["step"], state)
+        if callback is not None:
+            callback(record)
+    if run_dir is not None and int(state.step) == config.steps:
+        checkpoint.save_policy(run_dir, state.params)
+    if manager is not None:
+        manager.close()
+    params = jax.device_get(state.params)
+    return TrainResult(config=config, policy=policy, params=params, metrics=metrics, state=state)
