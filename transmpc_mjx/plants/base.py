@@ -31,7 +31,8 @@ class Plant:
       features: ``(x, R) -> (state_features, reference_features)`` in JAX; what the policy sees.
       reference_from_path: ``(path: Path, n_rows) -> (n_rows, n_ref)`` numpy reference table.
       sample_training_reference: ``(key, length) -> (length, n_ref)`` JAX, the training family.
-      sample_initial_state: ``(key, r0) -> x0`` JAX, the training reset distribution.
+      sample_initial_state: ``(key, table) -> x0`` JAX, the training reset distribution given the
+        episode's reference table (rows r_0 ..), so a task can place obstacles along the path.
       initial_state: ``(r0) -> x0`` numpy, the closed-loop start on the reference.
       dynamics: ``(x, u, ops) -> x_next`` analytic model, or None for a physics-only plant.
       step: ``(s, u) -> s_next`` in JAX on the simulation state ``s``.

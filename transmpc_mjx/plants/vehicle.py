@@ -61,8 +61,9 @@ def initial_state(r0) -> np.ndarray:
     return np.array([r0[0], r0[1], r0[2], r0[3], 0.0, 0.0])
 
 
-def sample_initial_state(key, r0):
+def sample_initial_state(key, table):
     """Training resets: a perturbed start around the first reference row (never vx < 0.5)."""
+    r0 = table[0]
     k = jax.random.uniform(key, (6,), minval=-1.0, maxval=1.0)
     return jnp.stack([r0[0] + 1.5 * k[0], r0[1] + 1.5 * k[1], r0[2] + 0.4 * k[2],
                       jnp.maximum(r0[3] + 2.0 * k[3], 0.5), 0.4 * k[4], 0.4 * k[5]])

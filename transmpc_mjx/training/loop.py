@@ -70,7 +70,7 @@ class Trainer:
     def _reset_one(self, key):
         k_ref, k_state, k_h = jax.random.split(key, 3)
         table = self.plant.sample_training_reference(k_ref, self.table_len)
-        state = self.plant.embed(self.plant.sample_initial_state(k_state, table[0]))
+        state = self.plant.embed(self.plant.sample_initial_state(k_state, table))
         return state, table, sample_horizons(k_h, (), self.policy)
 
     def _reset(self, key, n):
