@@ -49,9 +49,10 @@ def _register_builtin() -> None:
     if _BUILTIN_DONE:
         return
     _BUILTIN_DONE = True
-    from transmpc_mjx.plants import vehicle
+    from transmpc_mjx.plants import diffdrive, vehicle
 
     register_plant("vehicle", "analytic", vehicle.make_vehicle)
+    register_plant("diffdrive", "analytic", diffdrive.make_diffdrive)
 
 
 __all__ = ["Plant", "get_plant", "list_plants", "register_plant"]

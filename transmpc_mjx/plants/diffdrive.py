@@ -1,0 +1,176 @@
+"""The differential-drive robot of SPEC §5 (paper Sec. VI): path tracking with one static obstacle.
+
+Policy state ``x = [px, py, phi, v, w, ox-px, oy-py, r_obs]``: the robot, the obstacle centre
+relative to it, and the obstacle radius. The obstacle is static in the world and part of the
+state: ``dynamics`` moves its relative position by the robot's own displacement, so an N-step
+rollout tells the policy (and IPOPT) where the obstacle will be relative to the robot over the
+horizon, with no change to the training loop. A task without an obstacle places it
+``NO_OBSTACLE`` m away, where the penalty is exactly zero.
+
+The radius is the 8th, static component (SPEC lists 7): obstacle sizes vary in training and
+evaluation, and the cost and the policy must know the size at hand. The dynamics carry it
+unchanged; with a single obstacle size it is a constant and SPEC's 7-dimensional state remains.
+
+``dynamics`` and ``stage_cost`` are written once over :mod:`transmpc_mjx.ops` (JAX for training,
+CasADi for IPOPT). The task functions (cost, features, samplers) never call the dynamics, so an
+MJX twin can reuse them with ``dataclasses.replace``.
+"""
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from transmpc_mjx import references
+from transmpc_mjx.plants.base import Plant
+from transmpc_mjx.plants.vehicle import reference_from_path
+
+F = 10.0                    # control frequency (Hz)
+T = 1.0 / F
+U_HIGH = (0.8 / F, 0.4 / F)  # |dv| <= 0.8/f m/s, |dw| <= 0.4/f rad/s per step
+U_LOW = (-U_HIGH[0], -U_HIGH[1])
+R_EGO, R_SAFE = 0.4765, 0.1  # half the rotation diameter; safety margin (m)
+REFERENCE_SPEED = 0.4        # m/s (paper Sec. VI)
+NO_OBSTACLE = 100.0          # distance (m) of the stand-in obstacle of an obstacle-free task
+
+# Tracking weights on [px, py, phi, v] against [rx, ry, rphi, rv]. Position is isotropic (the
+# robot drives in any direction, unlike the car's x-aligned benchmark roads); heading and speed at
+# half and full weight keep the robot pointed along the path without fighting the position term.
+STATE_WEIGHTS = (1.0, 1.0, 0.5, 1.0)
+# A light spin damping: a 1 m-radius turn at 0.4 m/s (w = 0.4) costs as much as 6 cm of position.
+W_WEIGHT = 0.02
+# Increments at their bound cost 6 mm^2 (dv) and 2 mm^2 (dw) of position error: smooth commands
+# that still reach the bounds when the obstacle demands it.
+U_WEIGHTS = (1.0, 1.0)
+# Collision weight: passing an obstacle centred on the path needs a lateral offset
+# D = r_ego + r_obs + r_safe; balancing w_c (D - y)^2 against the position term y^2 leaves an
+# intrusion D / (1 + w_c), about 1 cm for w_c = 100, a tenth of r_safe.
+COLLISION_WEIGHT = 100.0
+DISTANCE_EPS = 1e-6          # sqrt(d^2 + eps): finite gradient at zero distance (m^2)
+
+
+def dynamics(x, u, ops):
+    """x' = f(x, u): SPEC §5 kinematics; the obstacle moves by minus the robot's displacement."""
+    px, py, phi, v, w, ox, oy, r_obs = (x[i] for i in range(8))
+    dx, dy = v * ops.cos(phi) / F, v * ops.sin(phi) / F
+    return ops.stack([px + dx, py + dy, phi + w / F, v + u[0], w + u[1], ox - dx, oy - dy, r_obs])
+
+
+def clearance(x, ops):
+    """Collision proximity l_c = ||o - p|| - (r_ego + r_obs + r_safe), with a smoothed norm."""
+    return ops.sqrt(x[5] ** 2 + x[6] ** 2 + DISTANCE_EPS) - (R_EGO + x[7] + R_SAFE)
+
+
+def collision_cost(x, ops):
+    """w_c min(l_c, 0)^2: zero when clear, quadratic in the intrusion into the safety circle."""
+    return COLLISION_WEIGHT * ops.fmin(clearance(x, ops), 0.0) ** 2
+
+
+def stage_cost(x_next, r, u, ops):
+    """l(x_{i+1}, r_{t+i+1}, u_i) = l_track + w_c min(l_c, 0)^2 (SPEC §5)."""
+    tracking = sum(wt * (x_next[i] - r[i]) ** 2 for i, wt in enumerate(STATE_WEIGHTS))
+    return (tracking + W_WEIGHT * x_next[4] ** 2 + U_WEIGHTS[0] * u[0] ** 2 + U_WEIGHTS[1] * u[1] ** 2
+            + collision_cost(x_next, ops))
+
+
+def _saturate(dx, dy, scale):
+    """A displacement scaled by 1/max(|d|, scale): |result| = |d|/scale up to ``scale``, then 1."""
+    return jnp.stack([dx, dy]) / jnp.maximum(jnp.sqrt(dx**2 + dy**2), scale)
+
+
+def features(x, reference):
+    """Policy inputs in the robot's frame, scaled to order one.
+
+    State token: speed, yaw rate, the obstacle's position ahead/left (saturating at 3 m), its
+    clearance and radius. Per reference token: the reference point ahead/left, heading and speed
+    errors, the reference speed, and the clearance of the reference point from the obstacle (so
+    the policy sees which tokens the obstacle blocks).
+    """
+    px, py, phi, v, w, ox, oy, r_obs = (x[i] for i in range(8))
+    c, s = jnp.cos(phi), jnp.sin(phi)
+    to_frame = lambda dx, dy: (c * dx + s * dy, -s * dx + c * dy)
+    obstacle = _saturate(*to_frame(ox, oy), 3.0)
+    state_features = jnp.concatenate([jnp.stack([v / REFERENCE_SPEED - 1.0, w / 0.4]), obstacle,
+                                      jnp.stack([jnp.clip(clearance(x, jnp), -1.0, 3.0) / 2.0, r_obs / 0.5])])
+    dx, dy = reference[:, 0] - px, reference[:, 1] - py
+    ahead, left = to_frame(dx, dy)
+    reference_clearance = jnp.sqrt((ox - dx) ** 2 + (oy - dy) ** 2) - (R_EGO + r_obs + R_SAFE)
+    reference_features = jnp.stack([ahead / 1.0, left / 0.5, (reference[:, 2] - phi) / 0.5,
+                                    (reference[:, 3] - v) / REFERENCE_SPEED, reference[:, 3] / REFERENCE_SPEED - 1.0,
+                                    jnp.clip(reference_clearance, -1.0, 3.0) / 2.0], axis=1)
+    return state_features, reference_features
+
+
+def initial_state(r0) -> np.ndarray:
+    """Start exactly on the reference with no obstacle: [rx, ry, rphi, rv, 0, 0, NO_OBSTACLE, 0]."""
+    return np.array([r0[0], r0[1], r0[2], r0[3], 0.0, 0.0, NO_OBSTACLE, 0.0])
+
+
+def with_obstacle(robot, centre, radius):
+    """The policy state of robot ``[px, py, phi, v, w]`` beside an obstacle (works in numpy and JAX)."""
+    xp = jnp if isinstance(robot, jax.Array) else np
+    return xp.concatenate([robot[:5], xp.stack([centre[0] - robot[0], centre[1] - robot[1], radius])])
+
+
+def sample_obstacle(key, table, start):
+    """Training obstacle for an episode: none (20 %), on the path (45 %) or beside it (35 %).
+
+    The centre lies at a random row of the reference ahead, offset along the path normal by up to
+    0.2 m (on) or by 0.5-1.3 times the pass distance r_ego + r_obs + r_safe (beside: its safety
+    circle just reaches the path or just misses it); radius U[0.1, 0.5] m. An obstacle closer
+    than 0.3 m of clearance to the start is replaced by none.
+    """
+    k_kind, k_row, k_side, k_off, k_r = jax.random.split(key, 5)
+    radius = jax.random.uniform(k_r, (), minval=0.1, maxval=0.5)
+    kind = jax.random.choice(k_kind, 3, p=jnp.array([0.2, 0.45, 0.35]))
+    row = table[jax.random.randint(k_row, (), 15, table.shape[0])]
+    pass_distance = R_EGO + radius + R_SAFE
+    unit = jax.random.uniform(k_off, (), minval=-1.0, maxval=1.0)
+    side = jnp.where(jax.random.bernoulli(k_side), 1.0, -1.0)
+    offset = jnp.where(kind == 1, 0.2 * unit, side * pass_distance * (0.9 + 0.4 * unit))
+    centre = row[:2] + offset * jnp.stack([-jnp.sin(row[2]), jnp.cos(row[2])])
+    clear = jnp.linalg.norm(centre - start[:2]) - pass_distance > 0.3
+    far = start[:2] + jnp.array([0.0, NO_OBSTACLE])
+    return jnp.where((kind > 0) & clear, centre, far), radius
+
+
+def sample_initial_state(key, table):
+    """Training resets: a perturbed start around the first reference row (position +-0.3 m,
+    heading +-0.3 rad, speed +-0.3 m/s, yaw rate +-0.2 rad/s) and an obstacle along the path."""
+    k_robot, k_obstacle = jax.random.split(key)
+    r0 = table[0]
+    k = jax.random.uniform(k_robot, (5,), minval=-1.0, maxval=1.0)
+    robot = jnp.stack([r0[0] + 0.3 * k[0], r0[1] + 0.3 * k[1], r0[2] + 0.3 * k[2], r0[3] + 0.3 * k[3], 0.2 * k[4]])
+    return with_obstacle(robot, *sample_obstacle(k_obstacle, table, robot))
+
+
+def check_state(x):
+    """True while the state is finite (the kinematic model holds at any speed)."""
+    return jnp.all(jnp.isfinite(x))
+
+
+# The car's curvature family, shrunk tenfold: speeds 0.3-0.5 m/s, arcs up to 0.8 1/m, sines of
+# 2.5-12 m wavelength, lane changes of +-0.45 m over 1.2-4 m. Scaling positions and speeds
+# together keeps the time parameterisation (and the headings) exact.
+PATH_SCALE = 0.1
+
+
+def sample_training_reference(key, length):
+    rows = references.sample_curvature_path(key, length, T, speed_range=(3.0, 5.0), max_curvature=0.12)
+    return rows * jnp.array([PATH_SCALE, PATH_SCALE, 1.0, PATH_SCALE])
+
+
+def make_diffdrive() -> Plant:
+    return Plant(
+        name="diffdrive", dt=T,
+        state_names=("px", "py", "phi", "v", "w", "ox_rel", "oy_rel", "r_obs"),
+        input_names=("dv", "dw"),
+        reference_names=("rx", "ry", "rphi", "rv"),
+        u_low=U_LOW, u_high=U_HIGH, input_weights=U_WEIGHTS,
+        dynamics=dynamics, stage_cost=stage_cost, features=features,
+        reference_from_path=reference_from_path,
+        sample_training_reference=sample_training_reference,
+        sample_initial_state=sample_initial_state,
+        initial_state=initial_state, check_state=check_state,
+        extra={"task": "obstacle_avoidance"},
+    )
