@@ -49,10 +49,12 @@ def _register_builtin() -> None:
     if _BUILTIN_DONE:
         return
     _BUILTIN_DONE = True
-    from transmpc_mjx.plants import diffdrive, vehicle
+    from transmpc_mjx.plants import diffdrive, mjx_robots, vehicle
 
     register_plant("vehicle", "analytic", vehicle.make_vehicle)
     register_plant("diffdrive", "analytic", diffdrive.make_diffdrive)
+    register_plant("vehicle", "mjx", mjx_robots.make_vehicle_mjx)
+    register_plant("diffdrive", "mjx", mjx_robots.make_diffdrive_mjx)
 
 
 __all__ = ["Plant", "get_plant", "list_plants", "register_plant"]

@@ -1,0 +1,71 @@
+"""MJX twins of the built-in plants: the analytic plant's task on MuJoCo physics.
+
+Each factory keeps the analytic plant's task (cost, features, references, resets) and replaces
+its model by ``mjcf/<robot>.xml`` stepped through MJX with the force law documented in
+:mod:`transmpc_mjx.plants.mjx_plant`.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import jax.numpy as jnp
+
+from transmpc_mjx.plants.base import Plant
+from transmpc_mjx.plants.mjx_plant import MJCF_DIR, Ctrl, PlanarBody, load_model, make_step
+
+SUBSTEPS = 10
+V_MIN = 1.0  # m/s: floor on vx in the slip angle
+
+
+def make_vehicle_mjx(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "vehicle.xml") -> Plant:
+    """The SPEC §1 vehicle on MJX: state s = [qpos, qvel] of ``vehicle.xml``, x = [px, py, phi,
+    vx, vy, w] with body-frame speeds, input [ax, delta]."""
+    from transmpc_mjx.plants.vehicle import make_vehicle
+
+    task = make_vehicle()
+    model = load_model(xml, timestep=task.dt / n_substeps)
+    chassis = PlanarBody(model)
+    ctrl = Ctrl(model, ("drive", "front_slip", "front_steer", "rear_slip", "steer_fl", "steer_fr"))
+    mass = float(model.body_subtreemass[model.body("chassis").id])
+
+    def tyre_law(s0, data, u):
+        vx, _ = chassis.body_velocity(data)
+        inverse_speed = 1.0 / jnp.maximum(vx, V_MIN)
+        return ctrl(drive=mass * u[0], front_slip=inverse_speed, front_steer=-u[1], rear_slip=inverse_speed,
+                    steer_fl=u[1], steer_fr=u[1])
+
+    return dataclasses.replace(
+        task, name="vehicle", dynamics=None, dynamics_kind="mjx", step=make_step(model, tyre_law, n_substeps),
+        observe=lambda s: jnp.stack(chassis.pose_velocity(s)),
+        embed=lambda x: chassis.state(*(x[i] for i in range(6))),
+        extra={**task.extra, "xml": str(xml), "substeps": n_substeps})
+
+
+def make_diffdrive_mjx(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "diffdrive.xml") -> Plant:
+    """The SPEC §5 robot on MJX: s = [qpos, qvel, ox, oy, r_obs] with the obstacle static in the
+    world, x = [px, py, phi, v, w, ox-px, oy-py, r_obs] as in the analytic plant, input [dv, dw]."""
+    from transmpc_mjx.plants.diffdrive import make_diffdrive
+
+    task = make_diffdrive()
+    model = load_model(xml, timestep=task.dt / n_substeps)
+    chassis = PlanarBody(model)
+    ctrl = Ctrl(model, ("left", "right", "grip"))
+    half_track = 0.5 * abs(model.site("contact_left").pos[1] - model.site("contact_right").pos[1])
+
+    def wheel_law(s0, data, u):
+        _, _, _, v, _, w = chassis.pose_velocity(s0)
+        v_target, w_target = v + u[0], w + u[1]
+        return ctrl(left=v_target - half_track * w_target, right=v_target + half_track * w_target, grip=0.0)
+
+    def observe(s):
+        px, py, phi, v, _, w = chassis.pose_velocity(s)
+        ox, oy, r_obs = s[chassis.size], s[chassis.size + 1], s[chassis.size + 2]
+        return jnp.stack([px, py, phi, v, w, ox - px, oy - py, r_obs])
+
+    def embed(x):
+        s = chassis.state(x[0], x[1], x[2], x[3], 0.0 * x[3], x[4])
+        return jnp.concatenate([s, jnp.stack([x[0] + x[5], x[1] + x[6], x[7]]).astype(s.dtype)])
+
+    return dataclasses.replace(
+        task, name="diffdrive", dynamics=None, dynamics_kind="mjx", step=make_step(model, wheel_law, n_substeps),
+        observe=observe, embed=embed, extra={**task.extra, "xml": str(xml), "substeps": n_substeps})
