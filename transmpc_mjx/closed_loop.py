@@ -47,6 +47,23 @@ def simulate_policy(plant: Plant, policy: Policy, params, table: np.ndarray, hor
                       np.asarray(table[: n_steps + 1], float))
 
 
+@partial(jax.jit, static_argnames=("plant", "policy", "n_steps"))
+def _batch_rollout(plant: Plant, policy: Policy, params, s0s, tables, horizon, n_steps: int):
+    return jax.vmap(lambda s0, table: _policy_rollout(plant, policy, params, s0, table, horizon, n_steps))(s0s, tables)
+
+
+def simulate_policy_batch(plant: Plant, policy: Policy, params, s0s: np.ndarray, tables: np.ndarray, horizon: int,
+                          n_steps: int = N_STEPS) -> list[Trajectory]:
+    """:func:`simulate_policy` for many runs at once (one compiled scan, vmapped over runs), each from
+    its own simulation state ``s0s[i]`` on its own reference table ``tables[i]``."""
+    _check_table(tables[0], n_steps, policy.n_max)
+    s0s, tables = jnp.asarray(s0s, jnp.float32), jnp.asarray(tables, jnp.float32)
+    xs, us = _batch_rollout(plant, policy, params, s0s, tables, horizon, n_steps)
+    x0s = jax.vmap(plant.observe)(s0s)
+    return [Trajectory(np.concatenate([np.asarray(x0, float)[None], np.asarray(x, float)]), np.asarray(u, float),
+                       np.asarray(table[: n_steps + 1], float)) for x0, x, u, table in zip(x0s, xs, us, tables)]
+
+
 def simulate_controller(plant: Plant, controller, table: np.ndarray, horizon: int, n_steps: int = N_STEPS,
                         step_fn=None, progress=None) -> Trajectory:
     """Run any controller ``controller(x, reference[N]) -> (N, n_u)`` in closed loop, step by step.

@@ -1,0 +1,321 @@
+"""Obstacle-avoidance study of the differential-drive robot (paper Sec. VI, Fig. 9).
+
+A :class:`Scenario` is a reference path at 0.4 m/s with static obstacles ``[ox, oy, r]``: seeded
+straight and curved paths with obstacles placed on them at random, or a user path CSV with an
+obstacle CSV. The policy state holds one obstacle (``plants.diffdrive``), so the simulation runs a
+*world* plant whose state holds the robot and every obstacle and whose observation is the policy
+state of the obstacle of least clearance. Learned policies run all scenarios in one compiled,
+vmapped scan; step-wise controllers (IPOPT) run scenario by scenario. ``run_obstacle_study`` is
+the entry point; it returns (and writes) the metrics and draws Fig. 9-kind plots.
+"""
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass, replace
+from pathlib import Path as FilePath
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from transmpc_mjx.closed_loop import Trajectory, distance_to_curve, simulate_policy_batch
+from transmpc_mjx.controller import Controller
+from transmpc_mjx.evaluation.closed_loop_study import lenient, run_one
+from transmpc_mjx.mpc import IpoptMPC
+from transmpc_mjx.plants import Plant, get_plant
+from transmpc_mjx.plants.diffdrive import NO_OBSTACLE, R_EGO, R_SAFE, REFERENCE_SPEED, T, with_obstacle
+from transmpc_mjx.references import Path, extend_rows, load_csv_path
+
+N_STEPS = 250         # 25 s, 10 m of path at 0.4 m/s: room to pass two obstacles and return
+AWAY_MARGIN = 1.0     # tracking is scored where the reference point clears every safety circle by this (m)
+RETURN_TOLERANCE = 0.1  # returned to the path: final distance to it below this (m)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A path and its static obstacles, rows ``[ox, oy, r]`` (K may be 0)."""
+
+    name: str
+    path: Path
+    obstacles: np.ndarray
+
+
+# --------------------------------------------------------------------------- scenarios
+def curvature_path(name: str, kappa, n_rows: int, speed: float = REFERENCE_SPEED, dt: float = T) -> Path:
+    """A path from x-axis heading at the origin, driven at ``speed``, with curvature ``kappa(s)``."""
+    s = np.arange(n_rows) * dt * speed
+    trapezoid = lambda f: np.concatenate([[0.0], np.cumsum(0.5 * (f[1:] + f[:-1]) * np.diff(s))])
+    phi = trapezoid(kappa(s))
+    x, y = trapezoid(np.cos(phi)), trapezoid(np.sin(phi))
+    rows = np.stack([x, y, phi, np.full(n_rows, speed)], axis=1)
+    return Path(name=name, dt=dt, rows=rows, curve=rows[:, :2].copy())
+
+
+def _random_path(rng: np.random.Generator, name: str, n_rows: int) -> Path:
+    """Straight, or a curve: a smooth bump of curvature 0.2-0.35 1/m (either side) between 1.5 and 7 m."""
+    if name.startswith("straight"):
+        return curvature_path(name, np.zeros_like, n_rows)
+    peak = rng.uniform(0.2, 0.35) * rng.choice([-1.0, 1.0])
+    bump = lambda s: peak * np.where((s > 1.5) & (s < 7.0), np.sin(np.pi * (s - 1.5) / 5.5) ** 2, 0.0)
+    return curvature_path(name, bump, n_rows)
+
+
+def _place_obstacles(rng: np.random.Generator, path: Path, reach: float) -> np.ndarray:
+    """One or two obstacles on the path: at arc length 2 m .. reach - 3 m (3 m apart; at least a
+    0.5 m window for short runs), within 0.25 m of it, radius 0.15-0.4 m."""
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path.rows[:, :2], axis=0).T))])
+    low, high = 2.0, max(reach - 3.0, 2.5)
+    count = rng.integers(1, 3) if high - low >= 3.0 else 1
+    while True:
+        s = np.sort(rng.uniform(low, high, count))
+        if count == 1 or np.all(np.diff(s) >= 3.0):
+            break
+    rows = path.rows[np.searchsorted(arc, s)]
+    offset = rng.uniform(-0.25, 0.25, count)
+    normal = np.stack([-np.sin(rows[:, 2]), np.cos(rows[:, 2])], axis=1)
+    return np.column_stack([rows[:, :2] + offset[:, None] * normal, rng.uniform(0.15, 0.4, count)])
+
+
+def make_scenarios(n: int, seed: int = 0, n_steps: int = N_STEPS, n_rows: int | None = None) -> list[Scenario]:
+    """``n`` seeded scenarios, straight and curved in turn, with obstacles placed on the path."""
+    rng = np.random.default_rng(seed)
+    n_rows = n_rows or n_steps + 41
+    scenarios = []
+    for i in range(n):
+        path = _random_path(rng, f"{'straight' if i % 2 == 0 else 'curve'}-{i:03d}", n_rows)
+        obstacles = _place_obstacles(rng, path, n_steps * T * REFERENCE_SPEED)
+        scenarios.append(Scenario(path.name, path, check_obstacles(obstacles, path.rows[0], path.name)))
+    return scenarios
+
+
+def check_obstacles(obstacles, start, source: str) -> np.ndarray:
+    """Validate obstacles ``(K, 3)`` rows ``[ox, oy, r]`` against the robot's start ``[x, y, ..]``.
+
+    Raises ValueError naming the obstacle: wrong shape, NaN or inf, negative radius, or a start
+    inside the obstacle's safety circle (clearance l_c < 0 before the robot has moved).
+    """
+    obstacles = np.asarray(obstacles, dtype=float)
+    if obstacles.ndim != 2 or obstacles.shape[1] != 3:
+        raise ValueError(f"{source}: obstacles must have shape (K, 3) with rows [x, y, r], got {obstacles.shape}")
+    for i, (ox, oy, r) in enumerate(obstacles):
+        if not np.all(np.isfinite([ox, oy, r])):
+            raise ValueError(f"{source}: obstacle {i} has NaN or infinite values: {[ox, oy, r]}")
+        if r < 0:
+            raise ValueError(f"{source}: obstacle {i} has a negative radius r = {r}")
+        l_c = np.hypot(ox - start[0], oy - start[1]) - (R_EGO + r + R_SAFE)
+        if l_c < 0:
+            raise ValueError(f"{source}: obstacle {i} at ({ox}, {oy}) with r = {r} overlaps the start "
+                             f"({start[0]:.3f}, {start[1]:.3f}): clearance l_c = {l_c:.3f} m < 0")
+    return obstacles
+
+
+def load_obstacles(file: str | FilePath) -> np.ndarray:
+    """Read an obstacle CSV with header exactly ``x,y,r`` (one obstacle per row, metres)."""
+    file = FilePath(file)
+    if not file.is_file():
+        raise ValueError(f"obstacle file {file} does not exist")
+    with file.open(newline="") as fh:
+        reader = csv.reader(fh)
+        header = [h.strip() for h in next(reader, [])]
+        if header != ["x", "y", "r"]:
+            raise ValueError(f"obstacle file {file}: header must be x,y,r, got {','.join(header) or 'nothing'}")
+        rows = []
+        for line_no, row in enumerate(reader, start=2):
+            if len(row) != 3:
+                raise ValueError(f"obstacle file {file}, line {line_no}: expected 3 values x,y,r, got {len(row)}")
+            try:
+                rows.append([float(v) for v in row])
+            except ValueError:
+                raise ValueError(f"obstacle file {file}, line {line_no}: not a number in {row}") from None
+    return np.asarray(rows, dtype=float).reshape(-1, 3)
+
+
+def load_scenario(path_file: str | FilePath, obstacle_file: str | FilePath, n_rows: int = N_STEPS + 41) -> Scenario:
+    """A user scenario: a path CSV (``t,x,y[,phi][,v]``, see ``references``) and an obstacle CSV."""
+    path = load_csv_path(path_file, T)
+    path = replace(path, rows=extend_rows(path.rows, max(n_rows, len(path)), T))
+    return Scenario(path.name, path, check_obstacles(load_obstacles(obstacle_file), path.rows[0], str(obstacle_file)))
+
+
+# --------------------------------------------------------------------------- simulation
+def world_plant(plant: Plant, n_obstacles: int) -> Plant:
+    """``plant`` in a world of ``n_obstacles``: simulation state [px, py, phi, v, w, ox_1..K, oy_1..K,
+    r_1..K]; it observes the policy state of the obstacle of least clearance and moves the robot
+    by the plant's own model."""
+    k = n_obstacles
+
+    def observe(s):
+        ox, oy, r = s[5:5 + k], s[5 + k:5 + 2 * k], s[5 + 2 * k:]
+        j = jnp.argmin(jnp.hypot(ox - s[0], oy - s[1]) - r)
+        return with_obstacle(jnp.asarray(s), (ox[j], oy[j]), r[j])
+
+    def step(s, u):
+        return jnp.concatenate([plant.step(observe(s), u)[:5], s[5:]])
+
+    return replace(plant, name=f"{plant.name}-world", step=step, observe=observe)
+
+
+def world_state(robot, obstacles: np.ndarray, n_obstacles: int) -> np.ndarray:
+    """Simulation state of ``world_plant`` (obstacles padded with stand-ins ``NO_OBSTACLE`` m away)."""
+    pad = np.tile([robot[0], robot[1] + NO_OBSTACLE, 0.0], (n_obstacles - len(obstacles), 1))
+    ox, oy, r = np.concatenate([obstacles.reshape(-1, 3), pad]).T
+    return np.concatenate([np.asarray(robot[:5], float), ox, oy, r])
+
+
+def scenario_plant(world: Plant, plant: Plant, scenario: Scenario, n_obstacles: int) -> Plant:
+    """The world plant that starts (``initial_state``/``embed``) among ``scenario``'s obstacles,
+    for the step-by-step ``simulate_controller``."""
+    embed = lambda x: world_state(x, scenario.obstacles, n_obstacles)
+    return replace(world, embed=embed,
+                   initial_state=lambda r0: np.asarray(world.observe(embed(plant.initial_state(r0))), float))
+
+
+def _run_controller(plant, world, step_fn, controller, scenarios, tables, horizon, n_steps, k):
+    """Trajectories (and extra statistics) of one controller on every scenario."""
+    if isinstance(controller, Controller):
+        s0s = np.stack([world_state(plant.initial_state(t[0]), sc.obstacles, k) for sc, t in zip(scenarios, tables)])
+        runs = simulate_policy_batch(world, controller.policy, controller.params, s0s, tables, horizon, n_steps)
+        return runs, [{} for _ in runs]
+    controller = lenient(controller) if isinstance(controller, IpoptMPC) else controller
+    results = [run_one(scenario_plant(world, plant, sc, k), controller, t, horizon, n_steps, step_fn)
+               for sc, t in zip(scenarios, tables)]
+    return [r[0] for r in results], [r[1] for r in results]
+
+
+# --------------------------------------------------------------------------- metrics
+def clearances(points: np.ndarray, obstacles: np.ndarray) -> np.ndarray:
+    """l_c of each point (n, 2) to its nearest obstacle, (n,); +inf without obstacles."""
+    if len(obstacles) == 0:
+        return np.full(len(points), np.inf)
+    d = np.hypot(points[:, None, 0] - obstacles[None, :, 0], points[:, None, 1] - obstacles[None, :, 1])
+    return (d - (R_EGO + obstacles[None, :, 2] + R_SAFE)).min(axis=1)
+
+
+def obstacle_metrics(plant: Plant, scenario: Scenario, trajectory: Trajectory) -> dict:
+    """Safety and tracking of one run over x_1 .. x_n (SPEC §5 metrics plus diagnostics)."""
+    xs, us, refs = trajectory.states[1:], trajectory.actions, trajectory.reference[1:]
+    l_c = clearances(xs[:, :2], scenario.obstacles)
+    collision = l_c + R_SAFE < 0
+    away = clearances(refs[:, :2], scenario.obstacles) > AWAY_MARGIN
+    dist = distance_to_curve(xs[:, :2], scenario.path.curve)
+    low, high = np.asarray(plant.u_low), np.asarray(plant.u_high)
+    tolerance = 1e-6 * (high - low)
+    return {
+        "min_clearance": float(l_c.min()) if len(scenario.obstacles) else None, "collided": bool(collision.any()), "collision_steps": int(collision.sum()),
+        "dist_away": float(dist[away].mean()) if away.any() else None,
+        "max_dist_away": float(dist[away].max()) if away.any() else None,
+        "position_error_away": float(np.hypot(*(xs[away, :2] - refs[away, :2]).T).mean()) if away.any() else None,
+        "effort": float((np.asarray(plant.input_weights) * us**2).sum()),
+        "inputs_in_bounds": bool(np.all((us >= low - tolerance) & (us <= high + tolerance))),
+        "max_abs_v": float(np.abs(xs[:, 3]).max()), "max_abs_w": float(np.abs(xs[:, 4]).max()),
+        "final_dist": float(dist[-1]), "returned": bool(dist[-1] < RETURN_TOLERANCE),
+        "finite": bool(np.all(np.isfinite(trajectory.states))),
+    }
+
+
+def summarise(runs: list[dict]) -> dict:
+    """Totals over scenarios: collision runs and steps, worst clearance, means of the rest."""
+    mean = lambda key: float(np.mean([r[key] for r in runs if r[key] is not None])) if any(
+        r[key] is not None for r in runs) else None
+    clear = [r["min_clearance"] for r in runs if r["min_clearance"] is not None]
+    return {
+        "runs": len(runs), "collision_runs": sum(r["collided"] for r in runs),
+        "collision_steps": sum(r["collision_steps"] for r in runs),
+        "min_clearance": min(clear) if clear else None, "mean_min_clearance": mean("min_clearance"),
+        "dist_away": mean("dist_away"), "max_dist_away": max((r["max_dist_away"] or 0.0) for r in runs),
+        "position_error_away": mean("position_error_away"), "effort": mean("effort"),
+        "all_inputs_in_bounds": all(r["inputs_in_bounds"] for r in runs),
+        "returned_runs": sum(r["returned"] for r in runs), "finite_runs": sum(r["finite"] for r in runs),
+    }
+
+
+# --------------------------------------------------------------------------- plots
+def plot_scenario(plant: Plant, scenario: Scenario, trajectories: dict[str, Trajectory], file) -> None:
+    """Fig. 9 kind: (a) path, obstacles with contact and safety circles, driven trajectories with
+    the robot's footprint every 2 s; (b-c) v and w, and their increments against the bounds."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle
+
+    fig = plt.figure(figsize=(10, 9), constrained_layout=True)
+    grid = fig.add_gridspec(3, 2, height_ratios=[2.2, 1, 1])
+    ax = fig.add_subplot(grid[0, :])
+    ax.plot(*scenario.path.curve.T, "k--", lw=1, label="reference path")
+    for i, (ox, oy, r) in enumerate(scenario.obstacles):
+        ax.add_patch(Circle((ox, oy), r, color="0.35"))
+        ax.add_patch(Circle((ox, oy), r + R_EGO, fill=False, color="r", lw=1, label="contact" if i == 0 else None))
+        ax.add_patch(Circle((ox, oy), r + R_EGO + R_SAFE, fill=False, color="r", ls=":", lw=1,
+                            label="safety circle" if i == 0 else None))
+    every = int(round(2.0 / plant.dt))
+    for (name, traj), color in zip(trajectories.items(), plt.rcParams["axes.prop_cycle"].by_key()["color"]):
+        ax.plot(*traj.states[:, :2].T, color=color, lw=1.5, label=name)
+        for p in traj.states[::every, :2]:
+            ax.add_patch(Circle(p, R_EGO, fill=False, color=color, lw=0.5, alpha=0.5))
+    ax.set(aspect="equal", xlabel="x [m]", ylabel="y [m]", title=f"{scenario.name}: trajectory")
+    ax.legend(loc="best", fontsize=8)
+    bounds = np.asarray(plant.u_high)
+    panels = [(1, 0, 3, "v [m/s]"), (1, 1, 4, "w [rad/s]")]
+    for row, col, index, label in panels:
+        a = fig.add_subplot(grid[row, col])
+        for name, traj in trajectories.items():
+            a.plot(np.arange(len(traj.states)) * plant.dt, traj.states[:, index], label=name)
+        a.set(ylabel=label, xlabel="t [s]")
+    for col, label in enumerate(["dv per step [m/s]", "dw per step [rad/s]"]):
+        a = fig.add_subplot(grid[2, col])
+        for name, traj in trajectories.items():
+            a.plot(np.arange(len(traj.actions)) * plant.dt, traj.actions[:, col], label=name)
+        a.axhline(bounds[col], color="r", ls="--", lw=1)
+        a.axhline(-bounds[col], color="r", ls="--", lw=1)
+        a.set(ylabel=label, xlabel="t [s]")
+    fig.savefig(file, dpi=110)
+    plt.close(fig)
+
+
+# --------------------------------------------------------------------------- the study
+def run_obstacle_study(controllers: dict, n_scenarios: int = 100, seed: int = 0, out_dir=None,
+                       horizon: int = 20, n_steps: int = N_STEPS, scenarios: list[Scenario] | None = None,
+                       n_plots: int = 2) -> dict:
+    """Every controller on the same obstacle scenarios.
+
+    Args:
+      controllers: name -> learned ``Controller`` (all scenarios in one vmapped scan) or any
+        step-wise ``controller(x, reference) -> (N, n_u)`` on the analytic diffdrive (IPOPT runs
+        lenient: failed solves are counted, not raised).
+      n_scenarios, seed: the seeded scenarios of :func:`make_scenarios` (ignored if ``scenarios``).
+      out_dir: where ``obstacles.json`` and the plots of the first ``n_plots`` scenarios go (None:
+        nothing is written).
+      horizon: N; a controller with a smaller N_max runs at its N_max (recorded as ``horizon``).
+    Returns:
+      ``{"scenarios": [...], "summary": {name: totals}, "runs": {name: [per-scenario metrics]},
+      "figures": [...]}``.
+    """
+    plant = get_plant("diffdrive")
+    horizons = {name: min(horizon, getattr(c, "n_max", horizon)) for name, c in controllers.items()}
+    n_rows = n_steps + max([horizon, *(getattr(c, "n_max", 0) for c in controllers.values())]) + 1
+    scenarios = scenarios or make_scenarios(n_scenarios, seed, n_steps, n_rows)
+    k = max(1, max(len(sc.obstacles) for sc in scenarios))
+    world = world_plant(plant, k)
+    step_fn = jax.jit(world.step)
+    tables = np.stack([plant.reference_from_path(sc.path, n_rows) for sc in scenarios])
+    result = {"scenarios": [{"name": sc.name, "obstacles": sc.obstacles.tolist()} for sc in scenarios],
+              "n_steps": n_steps, "seed": seed, "summary": {}, "runs": {}, "figures": []}
+    trajectories = {}
+    for name, controller in controllers.items():
+        runs, extras = _run_controller(plant, world, step_fn, controller, scenarios, tables, horizons[name],
+                                       n_steps, k)
+        trajectories[name] = runs
+        metrics = [{**obstacle_metrics(plant, sc, traj), **extra} for sc, traj, extra in zip(scenarios, runs, extras)]
+        result["runs"][name] = metrics
+        result["summary"][name] = {"horizon": horizons[name], **summarise(metrics)}
+    if out_dir is not None:
+        out_dir = FilePath(out_dir)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        for i, sc in enumerate(scenarios[:n_plots]):
+            file = out_dir / f"obstacles_{sc.name}.png"
+            plot_scenario(plant, sc, {name: runs[i] for name, runs in trajectories.items()}, file)
+            result["figures"].append(str(file))
+        (out_dir / "obstacles.json").write_text(json.dumps(result, indent=1))
+    return result
