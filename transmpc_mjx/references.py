@@ -55,15 +55,19 @@ def _dlc_y(x):
 _LATERAL_PROFILES = {"sine": _sine_y, "dlc": _dlc_y}
 
 
-def builtin_path(name: str, n_rows: int, dt: float = 0.1, speed: float = 5.0) -> Path:
-    """The benchmark path ``name`` (``sine`` or ``dlc``) with ``n_rows`` samples from t = 0."""
+def builtin_rows(name: str, t, speed: float = 5.0) -> np.ndarray:
+    """Rows ``[x, y, phi, v]`` of the benchmark path ``name`` at times ``t`` (1-D, any instants)."""
     if name not in _LATERAL_PROFILES:
         raise ValueError(f"unknown path {name!r}; built-in paths are {BUILTIN_PATHS} or a CSV file")
-    profile = _LATERAL_PROFILES[name]
-    t = np.arange(n_rows) * dt
-    x = speed * t
-    y, dy = profile(x)
-    rows = np.stack([x, y, np.arctan(dy), np.full_like(x, speed)], axis=1)
+    x = speed * np.asarray(t, dtype=float)
+    y, dy = _LATERAL_PROFILES[name](x)
+    return np.stack([x, y, np.arctan(dy), np.full_like(x, speed)], axis=1)
+
+
+def builtin_path(name: str, n_rows: int, dt: float = 0.1, speed: float = 5.0) -> Path:
+    """The benchmark path ``name`` (``sine`` or ``dlc``) with ``n_rows`` samples from t = 0."""
+    rows = builtin_rows(name, np.arange(n_rows) * dt, speed)
+    profile, x = _LATERAL_PROFILES[name], rows[:, 0]
     dense_x = np.linspace(x[0] - 1.0, x[-1] + 1.0, 20 * n_rows)
     curve = np.stack([dense_x, profile(dense_x)[0]], axis=1)
     return Path(name=name, dt=dt, rows=rows, curve=curve)

@@ -1,0 +1,1 @@
+"""``python -m eval``: the evaluation CLI (accuracy, closed loop, run time, full report)."""

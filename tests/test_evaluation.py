@@ -1,0 +1,179 @@
+"""Evaluation studies and the ``python -m eval`` CLI on a tiny setup."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from eval.__main__ import main
+from transmpc_mjx.evaluation.accuracy import accuracy_set, compare, ipopt_optima
+from transmpc_mjx.evaluation.closed_loop_study import run_closed_loop
+from transmpc_mjx.evaluation.report import closed_loop_markdown
+from transmpc_mjx.mpc import IpoptMPC, IpoptOptions
+from transmpc_mjx.plants import get_plant, vehicle
+
+
+@pytest.fixture(scope="module")
+def plant():
+    return get_plant("vehicle")
+
+
+def test_accuracy_set_follows_the_spec_draw_order(plant):
+    states, references = accuracy_set(plant, n_states=3, seed=7, n_max=4)
+    rng = np.random.default_rng(7)
+    t0, dpx, dpy, dphi, vx, vy, w = (rng.uniform(lo, hi, 3) for lo, hi in
+                                      [(0, 20), (-1, 1), (-1, 1), (-0.3, 0.3), (3, 7), (-0.3, 0.3), (-0.3, 0.3)])
+    sine = lambda t: np.stack([5 * t, 1.5 * np.sin(2 * np.pi * t / 10),
+                               np.arctan(1.5 * 2 * np.pi / 50 * np.cos(2 * np.pi * t / 10)), np.full_like(t, 5.0)], -1)
+    r0 = sine(t0)
+    np.testing.assert_allclose(states, np.stack([r0[:, 0] + dpx, r0[:, 1] + dpy, r0[:, 2] + dphi, vx, vy, w], 1))
+    np.testing.assert_allclose(references[:, 2], sine(t0 + 0.3))
+
+
+def test_ipopt_optima_cache_is_keyed_by_the_problem(plant, tmp_path, monkeypatch):
+    states, references = accuracy_set(plant, n_states=2, seed=1, n_max=3)
+    options = IpoptOptions.tight(n_starts=2)
+    first = ipopt_optima(plant, states, references, 3, options, tmp_path, progress=False)
+    again = ipopt_optima(plant, states, references, 3, options, tmp_path, progress=False)
+    assert not first["cached"] and again["cached"]
+    np.testing.assert_array_equal(first["U"], again["U"])
+    assert not ipopt_optima(plant, states, references, 3, IpoptOptions.tight(n_starts=3), tmp_path,
+                            progress=False)["cached"]
+    assert not ipopt_optima(plant, states + 1e-3, references, 3, options, tmp_path, progress=False)["cached"]
+    # a model constant changes; the source text of dynamics() does not
+    monkeypatch.setattr(vehicle, "MASS", 1500.0)
+    heavier = ipopt_optima(plant, states, references, 3, options, tmp_path, progress=False)
+    assert not heavier["cached"]
+    assert np.abs(heavier["U"] - first["U"]).max() > 1e-6
+    monkeypatch.setattr(vehicle, "U_WEIGHTS", (0.05, 0.06))
+    assert not ipopt_optima(plant, states, references, 3, options, tmp_path, progress=False)["cached"]
+    assert len(list(tmp_path.glob("*.npz"))) == 5
+
+
+def test_compare_measures_relative_error_and_cost_gap(plant):
+    states, references = accuracy_set(plant, n_states=3, seed=2, n_max=4)
+    optima = ipopt_optima(plant, states, references, 4, IpoptOptions.tight(n_starts=1), None, progress=False)
+    exact = compare(plant, optima["U"], optima, states, references, 4)
+    assert exact["sequence"]["ax"]["p95"] == 0 and abs(exact["cost_gap"]["max"]) < 1e-9
+    shifted = optima["U"] + np.array([0.6, 0.0])
+    result = compare(plant, shifted, optima, states, references, 4)
+    assert result["first_action"]["ax"]["mean"] == pytest.approx(0.1)
+    assert result["sequence"]["delta"]["mean"] == 0
+    assert len(result["per_step"]["ax"]["mean"]) == 4
+    assert result["cost_gap"]["median"] > 0
+
+
+def test_closed_loop_reports_ipopt_failures(plant):
+    weak = IpoptMPC(plant, 4, IpoptOptions(max_iter=2))
+    metrics, _ = run_closed_loop(plant, {"ipopt": weak}, ["sine"], [4], n_steps=5, progress=False)
+    run = metrics["ipopt"]["sine"][4]
+    assert run["solver_failures"] == 5
+    assert "solver failures" in closed_loop_markdown(metrics)
+
+
+def run_cli(capsys, *argv):
+    code = main([str(a) for a in argv])
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+def test_cli_accuracy(tiny_run, tmp_path, capsys):
+    run_dir, _ = tiny_run
+    code, out, _ = run_cli(capsys, "accuracy", "--checkpoint", run_dir, "--states", 3, "--horizons", 1, 3,
+                           "--starts", 1, "--cache", tmp_path / "cache", "--out", tmp_path)
+    assert code == 0, out
+    result = json.loads((tmp_path / "accuracy.json").read_text())
+    assert set(result["controllers"][run_dir.name]) == {"1", "3"}
+    assert (tmp_path / "accuracy_sequence.png").stat().st_size > 0
+    assert (tmp_path / "accuracy_first_action.png").is_file()
+    assert "first ax" in (tmp_path / "accuracy.md").read_text()
+
+
+def test_cli_closed_loop_with_csv_and_ipopt(tiny_run, tmp_path, capsys):
+    run_dir, _ = tiny_run
+    csv_path = tmp_path / "bend.csv"
+    t = np.arange(0, 12.0, 0.5)
+    csv_path.write_text("t,x,y\n" + "\n".join(f"{a},{5 * a},{0.02 * (5 * a) ** 2 / 10}" for a in t) + "\n")
+    code, out, _ = run_cli(capsys, "closed-loop", "--checkpoint", run_dir, "--ipopt", "--paths", "dlc", csv_path,
+                           "--horizons", 3, 6, "--steps", 15, "--out", tmp_path)
+    assert code == 0, out
+    metrics = json.loads((tmp_path / "closed_loop.json").read_text())
+    assert set(metrics) == {run_dir.name, "ipopt"}
+    assert set(metrics["ipopt"]) == {"dlc", "bend"} and set(metrics["ipopt"]["bend"]) == {"3", "6"}
+    assert {"dy", "dist", "J", "C", "max_dy", "time_at_bounds"} <= set(metrics[run_dir.name]["dlc"]["6"])
+    assert metrics["ipopt"]["bend"]["6"]["solver_failures"] == 0
+    assert metrics["ipopt"]["bend"]["6"]["J"] < metrics[run_dir.name]["bend"]["6"]["J"]
+    assert len((tmp_path / "closed_loop.csv").read_text().splitlines()) == 1 + 2 * 2 * 2
+    assert "J / J_ipopt" in (tmp_path / "closed_loop.md").read_text()
+    assert (tmp_path / "closed_loop_bend.png").is_file()
+
+
+def test_cli_timing(tiny_run, tmp_path, capsys):
+    run_dir, _ = tiny_run
+    code, out, _ = run_cli(capsys, "timing", "--checkpoint", run_dir, "--horizons", 2, 8, "--calls", 4,
+                           "--warmup", 1, "--batch-sizes", 1, 8, "--out", tmp_path)
+    assert code == 0, out
+    timing = json.loads((tmp_path / "timing.json").read_text())
+    ratio = timing["ratio"][run_dir.name]
+    assert set(ratio) == {"2", "8"}
+    for n in ("2", "8"):
+        assert ratio[n] == pytest.approx(timing["ipopt"][n] / timing["controllers"][run_dir.name][n])
+    assert set(timing["throughput"][run_dir.name]) == {"1", "8"}
+    assert (tmp_path / "timing.png").is_file()
+
+
+def test_cli_all_writes_a_report(tiny_run, tmp_path, capsys):
+    run_dir, _ = tiny_run
+    code, out, _ = run_cli(capsys, "all", "--checkpoint", run_dir, "--states", 2, "--starts", 1,
+                           "--sweep-horizons", 4, "--horizons", 4, "--steps", 10, "--calls", 3, "--warmup", 1,
+                           "--batch-sizes", 2, "--cache", tmp_path / "cache", "--out", tmp_path / "report")
+    assert code == 0, out
+    report = (tmp_path / "report" / "report.md").read_text()
+    for section in ("Open-loop accuracy", "Closed loop", "Run time", "python -m eval all"):
+        assert section in report
+    for name in ("accuracy.json", "closed_loop.json", "closed_loop.csv", "timing.json", "timing.png",
+                 "closed_loop_sine.png", "closed_loop_dlc.png"):
+        assert (tmp_path / "report" / name).is_file()
+
+
+@pytest.mark.parametrize("content, message", [
+    ("t,x\n0,0\n1,1\n", "missing column"),
+    ("t,x,y\n0,0,0\n0,1,0\n", "increase strictly"),
+    ("t,x,y\n0,0,0\n1,nan,0\n", "NaN"),
+    ("t,x,y\n0,0,0\n", "at least two rows"),
+])
+def test_cli_rejects_malformed_paths(tmp_path, capsys, content, message):
+    bad = tmp_path / "bad.csv"
+    bad.write_text(content)
+    code, _, err = run_cli(capsys, "closed-loop", "--ipopt", "--paths", bad, "--horizons", 2, "--steps", 2,
+                           "--out", tmp_path)
+    assert code == 2
+    assert err.startswith("error: ") and message in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["closed-loop", "--checkpoint", "no-such-run", "--ipopt"], "unknown controller 'no-such-run'"),
+    (["closed-loop"], "no controller to evaluate"),
+    (["timing"], "needs at least one --checkpoint"),
+    (["closed-loop", "--ipopt", "--plant", "rocket"], "unknown plant 'rocket'"),
+    (["closed-loop", "--ipopt", "--paths", "zigzag"], "unknown path 'zigzag'"),
+    (["accuracy", "--checkpoint", "{empty}"], "not a TransMPC run folder"),
+])
+def test_cli_rejects_unknown_controllers_and_inputs(tmp_path, capsys, argv, message):
+    argv = [a.replace("{empty}", str(tmp_path)) for a in argv]
+    code, _, err = run_cli(capsys, *argv, "--out", tmp_path / "out")
+    assert code == 2
+    assert err.startswith("error: ") and message in err and "Traceback" not in err
+
+
+def test_cli_contact_plant_is_loaded_lazily(tmp_path, capsys):
+    import importlib.util
+
+    code, _, err = run_cli(capsys, "closed-loop", "--ipopt", "--plant", "vehicle-contact", "--horizons", 2,
+                           "--steps", 3, "--out", tmp_path)
+    if importlib.util.find_spec("transmpc_mjx.plants.contact") is None:
+        assert code == 2 and "transmpc_mjx.plants.contact" in err and "Traceback" not in err
+    else:
+        assert code == 0, err
+        assert "ipopt" in json.loads((tmp_path / "closed_loop.json").read_text())

@@ -1,0 +1,170 @@
+"""Open-loop accuracy (SPEC §4): a learned controller's action sequences against IPOPT's optima.
+
+IPOPT optima are expensive (several tight solves per state and horizon) and depend only on the
+problem, so they are cached on disk under a key that hashes everything defining the problem:
+the plant's symbolic dynamics and cost (which carry every model constant), the input box, the
+horizon, the state set and the solver options.
+"""
+from __future__ import annotations
+
+import hashlib
+import inspect
+from functools import lru_cache
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from tqdm import tqdm
+
+from transmpc_mjx.mpc import IpoptMPC, IpoptOptions, horizon_cost, symbolic_model
+from transmpc_mjx.plants.base import Plant
+from transmpc_mjx.references import builtin_rows
+
+DEFAULT_CACHE = Path(".cache/ipopt")
+
+
+def _vehicle_set(rng: np.random.Generator, n: int, n_max: int, dt: float):
+    t0 = rng.uniform(0.0, 20.0, n)
+    dpx, dpy = rng.uniform(-1.0, 1.0, n), rng.uniform(-1.0, 1.0, n)
+    dphi, vx = rng.uniform(-0.3, 0.3, n), rng.uniform(3.0, 7.0, n)
+    vy, w = rng.uniform(-0.3, 0.3, n), rng.uniform(-0.3, 0.3, n)
+    r0 = builtin_rows("sine", t0)
+    states = np.stack([r0[:, 0] + dpx, r0[:, 1] + dpy, r0[:, 2] + dphi, vx, vy, w], axis=1)
+    times = t0[:, None] + dt * np.arange(1, n_max + 1)[None]
+    references = builtin_rows("sine", times.ravel()).reshape(n, n_max, -1)
+    return states, references
+
+
+_STATE_SETS = {"vehicle": _vehicle_set}
+
+
+def accuracy_set(plant: Plant, n_states: int = 200, seed: int = 0, n_max: int = 20):
+    """The open-loop test states (n, n_x) and their reference rows r(t0 + (i+1) T), (n, n_max, n_ref).
+
+    For the vehicle exactly SPEC §4: ``default_rng(seed)``, vectors of ``n_states`` drawn in the
+    order t0, dpx, dpy, dphi, vx, vy, w.
+    """
+    if plant.name not in _STATE_SETS:
+        raise ValueError(f"no open-loop accuracy state set is defined for plant {plant.name!r} "
+                         f"(defined for: {', '.join(_STATE_SETS)})")
+    return _STATE_SETS[plant.name](np.random.default_rng(seed), n_states, n_max, plant.dt)
+
+
+def problem_key(plant: Plant, states, references, horizon: int, options: IpoptOptions) -> str:
+    """A hash of every input that determines the IPOPT optima of one horizon."""
+    f, l = symbolic_model(plant)
+    digest = hashlib.sha256()
+    for part in (plant.name, f.serialize(), l.serialize(), inspect.getsource(plant.dynamics),
+                 inspect.getsource(plant.stage_cost), repr((plant.u_low, plant.u_high, horizon)), repr(options)):
+        digest.update(part.encode())
+    digest.update(np.ascontiguousarray(states, np.float64).tobytes())
+    digest.update(np.ascontiguousarray(references[:, :horizon], np.float64).tobytes())
+    return digest.hexdigest()[:20]
+
+
+def ipopt_optima(plant: Plant, states, references, horizon: int, options: IpoptOptions,
+                 cache_dir: Path | None = DEFAULT_CACHE, progress: bool = True) -> dict:
+    """IPOPT's optimal sequences for every state at horizon N, read from or written to the cache.
+
+    Returns arrays ``U`` (n, N, n_u), ``V`` (n,), ``success`` (n,), ``iterations`` (n,),
+    ``solve_time`` (n,) and ``cached`` (whether they came from disk).
+    """
+    path = None
+    if cache_dir is not None:
+        path = Path(cache_dir) / f"{plant.name}-N{horizon}-{problem_key(plant, states, references, horizon, options)}.npz"
+        if path.is_file():
+            with np.load(path) as data:
+                return {**{k: data[k] for k in data.files}, "cached": True}
+    mpc = IpoptMPC(plant, horizon, options)
+    solved = [mpc.solve(x, r[:horizon]) for x, r in
+              tqdm(list(zip(states, references)), desc=f"IPOPT optima N={horizon}", leave=False, disable=not progress)]
+    result = {"U": np.stack([u for u, _ in solved]),
+              "V": np.array([s["objective"] for _, s in solved]),
+              "success": np.array([s["success"] for _, s in solved]),
+              "iterations": np.array([s["iterations"] for _, s in solved]),
+              "solve_time": np.array([s["solve_time"] for _, s in solved])}
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.stem + ".tmp.npz")
+        np.savez(tmp, **result)
+        tmp.replace(path)
+    return {**result, "cached": False}
+
+
+@lru_cache(maxsize=None)
+def batched_apply(policy):
+    """``policy.apply`` vmapped over states and references and compiled once per policy."""
+    return jax.jit(jax.vmap(policy.apply, in_axes=(None, 0, 0, None)))
+
+
+def batch_actions(controller, states, references, horizon: int) -> np.ndarray:
+    """A learned controller's sequences for a batch of states in one vmapped call, (n, N, n_u)."""
+    policy = controller.policy
+    apply = batched_apply(policy)
+    refs = references[:, :policy.n_max]
+    if refs.shape[1] < policy.n_max:
+        refs = np.concatenate([refs, np.repeat(refs[:, -1:], policy.n_max - refs.shape[1], axis=1)], axis=1)
+    actions = apply(controller.params, jnp.asarray(states, jnp.float32), jnp.asarray(refs, jnp.float32), horizon)
+    return np.asarray(actions, float)[:, :horizon]
+
+
+def _spread(values, axis=None) -> dict:
+    """mean, median and 95th percentile over ``axis``."""
+    return {"mean": np.mean(values, axis=axis).tolist(), "median": np.median(values, axis=axis).tolist(),
+            "p95": np.percentile(values, 95, axis=axis).tolist()}
+
+
+def compare(plant: Plant, actions, optima: dict, states, references, horizon: int) -> dict:
+    """Relative errors |U - U*| / (u_max - u_min) and cost gaps of one controller at one horizon.
+
+    Statistics are over the states IPOPT solved successfully; per input they are given for the
+    first action, the whole sequence, and step by step.
+    """
+    ok = optima["success"]
+    span = np.asarray(plant.u_high) - np.asarray(plant.u_low)
+    err = np.abs(actions[ok] - optima["U"][ok]) / span
+    V = horizon_cost(plant, horizon).map(int(ok.sum()))
+    costs = np.asarray(V(states[ok].T, actions[ok].transpose(1, 0, 2).reshape(horizon, -1),
+                         references[ok, :horizon].transpose(1, 0, 2).reshape(horizon, -1))).ravel()
+    gap = (costs - optima["V"][ok]) / optima["V"][ok]
+    per_input = lambda e: {name: _spread(e[..., j]) for j, name in enumerate(plant.input_names)}
+    return {
+        "first_action": per_input(err[:, 0]),
+        "sequence": per_input(err),
+        "per_step": {name: _spread(err[..., j], axis=0) for j, name in enumerate(plant.input_names)},
+        "cost_gap": {**_spread(gap), "max": float(gap.max())},
+        "n_states": int(ok.sum()),
+        "ipopt_failures": int((~ok).sum()),
+    }
+
+
+def run_accuracy(plant: Plant, controllers: dict, horizons, n_states: int = 200, seed: int = 0,
+                 options: IpoptOptions | None = None, cache_dir: Path | None = DEFAULT_CACHE,
+                 progress: bool = True) -> dict:
+    """The accuracy study: ``{"controllers": {name: {N: compare(...)}}, "ipopt": {N: ...}, ...}``.
+
+    Each controller is evaluated at the horizons it serves (N <= its N_max, or its fixed N).
+    """
+    options = options or IpoptOptions.tight()
+    horizons = sorted(horizons)
+    states, references = accuracy_set(plant, n_states, seed, max(horizons))
+    result = {"plant": plant.name, "n_states": n_states, "seed": seed, "options": repr(options),
+              "ipopt": {}, "controllers": {name: {} for name in controllers}}
+    for horizon in tqdm(horizons, desc="accuracy", unit="N", disable=not progress):
+        optima = ipopt_optima(plant, states, references, horizon, options, cache_dir, progress)
+        result["ipopt"][horizon] = {"failures": int((~optima["success"]).sum()),
+                                    "median_iterations": float(np.median(optima["iterations"])),
+                                    "median_solve_time": float(np.median(optima["solve_time"])),
+                                    "cached": bool(optima["cached"])}
+        for name, controller in controllers.items():
+            if serves(controller, horizon):
+                actions = batch_actions(controller, states, references, horizon)
+                result["controllers"][name][horizon] = compare(plant, actions, optima, states, references, horizon)
+    return result
+
+
+def serves(controller, horizon: int) -> bool:
+    """Whether a learned controller produces sequences of length ``horizon``."""
+    fixed = controller.policy.fixed_horizon
+    return horizon <= controller.n_max and (fixed is None or fixed == horizon)

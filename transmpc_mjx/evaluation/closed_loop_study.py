@@ -1,0 +1,73 @@
+"""Closed-loop study (SPEC §4, the paper's Tables II/III): controllers x paths x horizons.
+
+Learned controllers run as one compiled scan on JAX plants; IPOPT, and every controller on a
+host-side physics ``step_fn`` (contact twins), run step by step. IPOPT runs non-strict here, so a
+failed solve does not abort the run but is counted in the metrics (``solver_failures``).
+"""
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+from tqdm import tqdm
+
+from transmpc_mjx.closed_loop import N_STEPS, Trajectory, simulate_controller, simulate_policy, tracking_metrics
+from transmpc_mjx.controller import Controller
+from transmpc_mjx.evaluation.accuracy import serves
+from transmpc_mjx.mpc import IpoptMPC
+from transmpc_mjx.plants.base import Plant
+from transmpc_mjx.references import resolve_path
+
+
+def lenient(mpc: IpoptMPC) -> IpoptMPC:
+    """The same IPOPT controller, recording failures instead of raising."""
+    return IpoptMPC(mpc.plant, mpc.n_max, replace(mpc.options, strict=False), name=mpc.name)
+
+
+def horizons_of(controller, horizons) -> list[int]:
+    """The requested horizons a controller can serve (IPOPT: all up to its N_max)."""
+    if isinstance(controller, Controller):
+        return [n for n in horizons if serves(controller, n)]
+    return [n for n in horizons if n <= controller.n_max]
+
+
+def run_one(plant: Plant, controller, table: np.ndarray, horizon: int, n_steps: int, step_fn=None,
+            progress=None) -> tuple[Trajectory, dict]:
+    """One closed-loop run and its extra statistics (solver failures and solve time for IPOPT)."""
+    if isinstance(controller, Controller) and step_fn is None:
+        trajectory = simulate_policy(plant, controller.policy, controller.params, table, horizon, n_steps)
+        return trajectory, {}
+    if isinstance(controller, IpoptMPC):
+        controller.reset()
+    trajectory = simulate_controller(plant, controller, table, horizon, n_steps, step_fn=step_fn, progress=progress)
+    if isinstance(controller, IpoptMPC):
+        return trajectory, {"solver_failures": controller.n_failures,
+                            "median_solve_time": float(np.median(controller.solve_times))}
+    return trajectory, {}
+
+
+def run_closed_loop(plant: Plant, controllers: dict, paths, horizons, n_steps: int = N_STEPS, step_fn=None,
+                    progress: bool = True):
+    """Every controller on every path at every horizon it serves.
+
+    Returns ``(metrics, trajectories)``: ``metrics[controller][path][N]`` is the dict of
+    :func:`transmpc_mjx.closed_loop.tracking_metrics` (plus ``solver_failures`` and
+    ``median_solve_time`` for IPOPT); ``trajectories`` has the same keys.
+    """
+    controllers = {name: lenient(c) if isinstance(c, IpoptMPC) else c for name, c in controllers.items()}
+    n_rows = n_steps + max(horizons) + max(getattr(c, "n_max", 0) for c in controllers.values()) + 1
+    resolved = [resolve_path(spec, n_rows, plant.dt) for spec in paths]
+    names = [p.name for p in resolved]
+    if len(set(names)) != len(names):
+        raise ValueError(f"paths must have distinct names, got {names}")
+    jobs = [(name, c, p, n) for name, c in controllers.items() for p in resolved for n in horizons_of(c, horizons)]
+    metrics = {name: {p.name: {} for p in resolved} for name in controllers}
+    trajectories = {name: {p.name: {} for p in resolved} for name in controllers}
+    steps_total = sum(n_steps for _, c, _, _ in jobs if step_fn is not None or not isinstance(c, Controller))
+    with tqdm(total=steps_total, desc="closed loop (step by step)", unit="step", disable=not progress) as bar:
+        for name, controller, path, horizon in jobs:
+            table = plant.reference_from_path(path, n_rows)
+            trajectory, extra = run_one(plant, controller, table, horizon, n_steps, step_fn, bar.update)
+            metrics[name][path.name][horizon] = {**tracking_metrics(plant, trajectory, path.curve), **extra}
+            trajectories[name][path.name][horizon] = trajectory
+    return metrics, trajectories

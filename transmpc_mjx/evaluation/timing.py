@@ -1,0 +1,97 @@
+"""Run time (SPEC §4, the paper's Fig. 7): time per control sequence of learned controllers and IPOPT.
+
+For each horizon, IPOPT drives the vehicle along a benchmark path (so every solve is warm-started
+from the previous one, as in deployment) and each call is timed; the learned controllers are then
+timed on exactly the same (state, reference) inputs, one call each (jit, batch 1). Both timings are
+of the user-facing call, inputs validation included. Medians drop the first ``n_warmup`` calls.
+"""
+from __future__ import annotations
+
+import time
+
+import jax.numpy as jnp
+import numpy as np
+from tqdm import tqdm
+
+from transmpc_mjx.closed_loop import simulate_controller
+from transmpc_mjx.evaluation.accuracy import batched_apply, serves
+from transmpc_mjx.mpc import IpoptMPC, IpoptOptions
+from transmpc_mjx.plants.base import Plant
+from transmpc_mjx.references import resolve_path
+
+
+class _Recorder:
+    """Wraps a controller, timing each call and keeping its inputs."""
+
+    def __init__(self, controller):
+        self.controller, self.inputs, self.times = controller, [], []
+
+    def __call__(self, state, reference):
+        start = time.perf_counter()
+        actions = self.controller(state, reference)
+        self.times.append(time.perf_counter() - start)
+        self.inputs.append((np.array(state), np.array(reference)))
+        return actions
+
+
+def time_calls(controller, inputs) -> list[float]:
+    """Wall time of ``controller(state, reference)`` for each input pair."""
+    times = []
+    for state, reference in inputs:
+        start = time.perf_counter()
+        controller(state, reference)
+        times.append(time.perf_counter() - start)
+    return times
+
+
+def throughput(controller, states, references, batch_sizes, repeats: int = 5) -> dict:
+    """Sequences per second of the vmapped policy at N = N_max for each batch size."""
+    apply, policy = batched_apply(controller.policy), controller.policy
+    result = {}
+    for batch in batch_sizes:
+        index = np.arange(batch) % len(states)
+        x = jnp.asarray(states[index], jnp.float32)
+        refs = jnp.asarray(references[index], jnp.float32)
+        apply(controller.params, x, refs, policy.n_max).block_until_ready()
+        times = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            apply(controller.params, x, refs, policy.n_max).block_until_ready()
+            times.append(time.perf_counter() - start)
+        result[int(batch)] = batch / float(np.median(times))
+    return result
+
+
+def run_timing(plant: Plant, controllers: dict, horizons, n_calls: int = 100, n_warmup: int = 10,
+               path: str = "sine", batch_sizes=(1, 64, 1024), options: IpoptOptions | None = None,
+               progress: bool = True) -> dict:
+    """Median time per sequence for IPOPT and each learned controller per N, their ratio, and the
+    learned controllers' batch throughput.
+
+    Returns ``{"horizons", "ipopt": {N: seconds}, "controllers": {name: {N: seconds}},
+    "ratio": {name: {N: ipopt / policy}}, "throughput": {name: {batch: sequences/s}}}``.
+    """
+    horizons = sorted(horizons)
+    n_steps = n_warmup + n_calls
+    n_rows = n_steps + max([*horizons, *(c.n_max for c in controllers.values())]) + 1
+    reference = resolve_path(path, n_rows, plant.dt)
+    table = plant.reference_from_path(reference, n_rows)
+    mpc = IpoptMPC(plant, max(horizons), options or IpoptOptions())
+    result = {"horizons": horizons, "n_calls": n_calls, "n_warmup": n_warmup, "path": reference.name,
+              "ipopt": {}, "controllers": {name: {} for name in controllers}, "ratio": {name: {} for name in controllers}}
+    median = lambda times: float(np.median(times[n_warmup:]))
+    for horizon in tqdm(horizons, desc="timing", unit="N", disable=not progress):
+        mpc.reset()
+        recorder = _Recorder(mpc)
+        simulate_controller(plant, recorder, table, horizon, n_steps)
+        result["ipopt"][horizon] = median(recorder.times)
+        for name, controller in controllers.items():
+            if serves(controller, horizon):
+                result["controllers"][name][horizon] = median(time_calls(controller, recorder.inputs))
+                result["ratio"][name][horizon] = result["ipopt"][horizon] / result["controllers"][name][horizon]
+    states = np.stack([x for x, _ in recorder.inputs])
+    result["throughput"] = {
+        name: throughput(controller, states, np.stack([table[k + 1: k + 1 + controller.n_max] for k in range(n_steps)]),
+                         batch_sizes)
+        for name, controller in controllers.items()}
+    return result
