@@ -1,0 +1,158 @@
+"""Helpers shared by the benchmark scripts: CLI, timing, ceilings, cost analysis, FLOP counts, output.
+
+Every script is run as ``python benchmarks/<name>.py`` from the repository root; this module puts
+the repository on ``sys.path`` so no install is needed on the GPU machine.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+# ---------------------------------------------------------------------- CLI and output
+def parser(name: str, description: str) -> argparse.ArgumentParser:
+    """An argument parser with the flags every benchmark has: --quick and --out."""
+    out = Path(os.environ.get("OUT", ROOT / "runs" / "benchmarks")) / f"{name}.json"
+    p = argparse.ArgumentParser(prog=f"python benchmarks/{name}.py", description=description)
+    p.add_argument("--quick", action="store_true", help="tiny sizes and few repeats: a CPU smoke run")
+    p.add_argument("--out", type=Path, default=out, help=f"JSON results file (default {out})")
+    return p
+
+
+def environment() -> dict:
+    """Hardware, software and command of this run (recorded with every result)."""
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True,
+                                timeout=10).stdout.strip() or None
+    except OSError:
+        commit = None
+    device = jax.devices()[0]
+    return {"date_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+            "command": " ".join([Path(sys.executable).name, *sys.argv]), "jax_version": jax.__version__,
+            "backend": jax.default_backend(), "device_kind": device.device_kind, "n_devices": jax.device_count(),
+            "cpu": platform.processor() or platform.machine(), "cpu_count": os.cpu_count(), "git_commit": commit}
+
+
+def write_json(path: Path, args: argparse.Namespace, results) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    record = {"environment": environment(), "args": {k: str(v) for k, v in vars(args).items()}, "results": results}
+    path.write_text(json.dumps(record, indent=2, default=float))
+    print(f"wrote {path}")
+
+
+def print_table(rows: list[dict], columns: list[str]) -> None:
+    """A fixed-width table of ``rows`` (missing cells print as '-')."""
+    def cell(value):
+        if isinstance(value, float):
+            return f"{value:.4g}"
+        return "-" if value is None else str(value)
+    cells = [[cell(row.get(c)) for c in columns] for row in rows]
+    widths = [max(len(c), *(len(r[i]) for r in cells)) for i, c in enumerate(columns)]
+    print("  ".join(c.rjust(w) for c, w in zip(columns, widths)))
+    for r in cells:
+        print("  ".join(v.rjust(w) for v, w in zip(r, widths)))
+
+
+# ---------------------------------------------------------------------- timing
+def median_time(fn, arg_sets: list[tuple], repeats: int, warmup: int = 2) -> dict:
+    """Seconds per call of ``fn`` (median, min, p90), cycling through ``arg_sets``.
+
+    Each call's result is waited for with ``jax.block_until_ready`` before the clock is read, so
+    the time covers the device work; the warm-up calls (compilation included) are not counted.
+    """
+    for i in range(warmup):
+        jax.block_until_ready(fn(*arg_sets[i % len(arg_sets)]))
+    times = []
+    for i in range(repeats):
+        args = arg_sets[i % len(arg_sets)]
+        start = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        times.append(time.perf_counter() - start)
+    return {"median_s": float(np.median(times)), "min_s": float(np.min(times)),
+            "p90_s": float(np.percentile(times, 90)), "repeats": repeats}
+
+
+def is_out_of_memory(error: Exception) -> bool:
+    text = str(error)
+    return "RESOURCE_EXHAUSTED" in text or "out of memory" in text.lower()
+
+
+# ---------------------------------------------------------------------- ceilings
+def matmul_rate(dtype, n: int, repeats: int, precision=None) -> float:
+    """Measured FLOP/s of an n x n x n matrix product (random data, 3 input sets in rotation)."""
+    keys = jax.random.split(jax.random.PRNGKey(0), 6)
+    mats = [jax.random.normal(k, (n, n), jnp.float32).astype(dtype) for k in keys]
+    product = jax.jit(lambda a, b: jnp.matmul(a, b, precision=precision))
+    seconds = median_time(product, [tuple(mats[i:i + 2]) for i in range(0, 6, 2)], repeats)["median_s"]
+    return 2.0 * n ** 3 / seconds
+
+
+def copy_bandwidth(n_bytes: int, repeats: int) -> float:
+    """Measured device-memory bandwidth in B/s of an elementwise pass (bytes read + bytes written)."""
+    x = jax.random.normal(jax.random.PRNGKey(1), (n_bytes // 4,), jnp.float32)
+    seconds = median_time(jax.jit(lambda a: a * 1.0001), [(x,)], repeats)["median_s"]
+    return 2.0 * x.nbytes / seconds
+
+
+def cost_analysis(jitted, *args) -> dict:
+    """XLA's FLOPs and bytes accessed of ``jitted`` compiled for ``args``."""
+    analysis = jitted.lower(*args).compile().cost_analysis()
+    if isinstance(analysis, (list, tuple)):  # older jax returns one dict per device
+        analysis = analysis[0]
+    return {"flops": float(analysis.get("flops", 0.0)), "bytes": float(analysis.get("bytes accessed", 0.0))}
+
+
+# ---------------------------------------------------------------------- the policy
+def transformer_flops(n_max: int, d_embed: int, d_ff: int, n_layers: int, n_u: int,
+                      n_state_features: int, n_reference_features: int) -> float:
+    """Hand count of one TransMPC forward pass's matmul FLOPs (2 per multiply-add), T = n_max + 1 tokens.
+
+    Per block: Q, K, V and output projections 4 * 2 T d^2, scores and weighted values 2 * 2 T^2 d,
+    feed-forward 2 * 2 T d d_ff; plus embeddings and the row-wise decoder.
+    """
+    t, d = n_max + 1, d_embed
+    block = 8 * t * d * d + 4 * t * t * d + 4 * t * d * d_ff
+    embed = 2 * d * (n_state_features + n_max * n_reference_features)
+    decode = 2 * n_max * (d * d_ff + d_ff * n_u)
+    return float(n_layers * block + embed + decode)
+
+
+def policy_flops(policy) -> float:
+    """:func:`transformer_flops` for a built ``transmpc`` policy."""
+    m, plant = policy.module, policy.plant
+    state_features, reference_features = plant.features(jnp.zeros(plant.n_x), jnp.zeros((policy.n_max, plant.n_ref)))
+    return transformer_flops(policy.n_max, m.d_embed, m.d_ff, m.n_layers, plant.n_u,
+                             state_features.shape[-1], reference_features.shape[-1])
+
+
+def build_policy(preset: str, plant: str = "vehicle", dynamics: str = "analytic", seed: int = 0, **overrides):
+    """(config, policy, params) of ``preset`` with random parameters."""
+    from transmpc_mjx import get_plant, make_policy
+    from transmpc_mjx.training import preset_config
+
+    config = preset_config(preset, plant=plant, dynamics=dynamics, **overrides)
+    policy = make_policy(config.policy, get_plant(config.plant, config.dynamics), config.n_max, **config.model)
+    return config, policy, policy.init(jax.random.PRNGKey(seed))
+
+
+def random_problems(plant, n_max: int, count: int, seed: int):
+    """``count`` (state, reference window) pairs from the plant's training distribution (jax arrays)."""
+    def one(key):
+        k_ref, k_state = jax.random.split(key)
+        table = plant.sample_training_reference(k_ref, n_max + 1)
+        return plant.sample_initial_state(k_state, table), table[1:]
+    return jax.jit(jax.vmap(one))(jax.random.split(jax.random.PRNGKey(seed), count))
