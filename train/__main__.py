@@ -74,15 +74,18 @@ def main(argv=None) -> int:
         with tqdm(total=config.steps, desc=f"training {plant_name} ({config.dynamics})", unit="it") as bar:
             def progress(record):
                 bar.n = record["step"]
-                bar.set_postfix(cost=f"{record['loss']:.4g}", skipped=int(record["skipped"]))
+                bar.set_postfix(cost=f"{record['loss']:.4g}", eval_cost_per_step=f"{record['eval_cost_per_step']:.4g}",
+                                skipped=int(record["skipped"]))
                 bar.refresh()
             result = train(config, out, resume=args.resume, callback=progress)
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     print(f"checkpoint: {out}  (load with transmpc_mjx.load_controller({str(out)!r}))")
-    if result.metrics:
-        print(f"final cost (mean V over the last chunk): {result.metrics[-1]['loss']:.4f}")
+    if len(result.metrics) > 1:
+        first, last = result.metrics[0], result.metrics[-1]
+        print(f"held-out cost per step: {first['eval_cost_per_step']:.4f} -> {last['eval_cost_per_step']:.4f}; "
+              f"training cost (mean V, last chunk): {last['loss']:.4f}")
     if not args.no_summary:
         for line in closed_loop_summary(result.policy, result.params):
             print(line)

@@ -111,16 +111,12 @@ def load_csv_path(file: str | FilePath, dt: float = 0.1) -> Path:
     t_new = np.arange(data["t"][0], data["t"][-1] + 1e-9, dt)
     x = np.interp(t_new, data["t"], data["x"])
     y = np.interp(t_new, data["t"], data["y"])
-    if "phi" in data:
-        phi = np.interp(t_new, data["t"], np.unwrap(data["phi"]))
-    else:
-        dx, dy = np.gradient(data["x"], data["t"]), np.gradient(data["y"], data["t"])
-        phi = np.interp(t_new, data["t"], np.unwrap(np.arctan2(dy, dx)))
-    if "v" in data:
-        v = np.interp(t_new, data["t"], data["v"])
-    else:
-        speed = np.hypot(np.gradient(data["x"], data["t"]), np.gradient(data["y"], data["t"]))
-        v = np.interp(t_new, data["t"], speed)
+    order = 2 if n > 2 else 1
+    dx = np.gradient(data["x"], data["t"], edge_order=order)
+    dy = np.gradient(data["y"], data["t"], edge_order=order)
+    phi = np.unwrap(data["phi"]) if "phi" in data else np.unwrap(np.arctan2(dy, dx))
+    v = data["v"] if "v" in data else np.hypot(dx, dy)
+    phi, v = np.interp(t_new, data["t"], phi), np.interp(t_new, data["t"], v)
     rows = np.stack([x, y, phi, v], axis=1)
     if len(rows) < 2:
         raise ValueError(f"path file {file}: spans less than one control period ({dt} s)")

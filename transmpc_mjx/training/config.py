@@ -90,8 +90,8 @@ PRESETS: dict[str, dict] = {
               "checkpoint_every": 2500},
     # A few seconds of compilation and training: for tests and CLI smoke runs.
     "tiny": {"model": {"d_embed": 16, "n_heads": 2, "d_ff": 16, "n_layers": 1}, "n_max": 8, "n_envs": 16,
-             "episode_len": 20, "buffer_size": 2048, "batch_size": 32, "steps": 40, "chunk": 20,
-             "checkpoint_every": 20},
+             "episode_len": 20, "buffer_size": 2048, "batch_size": 64, "steps": 200, "chunk": 100,
+             "checkpoint_every": 100},
 }
 
 

@@ -64,6 +64,7 @@ class Trainer:
         self.config, self.plant, self.policy = config, plant, policy
         self.optimizer = make_optimizer(config)
         self.table_len = config.episode_len + config.n_max + 1
+        self.evaluation_set = jax.jit(self._evaluation_set)(jax.random.fold_in(jax.random.PRNGKey(config.seed), 1))
         self.run_chunk = jax.jit(self._run_chunk, donate_argnums=0)
 
     # ----------------------------------------------------------------- environments
@@ -117,6 +118,19 @@ class Trainer:
                    "grad_norm": optax.global_norm(grads), "skipped": 1.0 - finite}
         return keep(new_params, params), keep(new_opt_state, opt_state), metrics
 
+    def _evaluation_set(self, key, size: int = 256):
+        """Held-out reset states with every horizon in turn: the cost curve logged per chunk."""
+        envs = self._reset(key, size)
+        horizons = 1 + jnp.arange(size, dtype=jnp.int32) % self.policy.n_max
+        if self.policy.fixed_horizon is not None:
+            horizons = jnp.full(size, self.policy.fixed_horizon, jnp.int32)
+        return envs.states, self._windows(envs), horizons
+
+    def evaluation_cost(self, params):
+        """Mean cost per step, V / N, of the policy on the held-out set."""
+        states, references, horizons = self.evaluation_set
+        return jnp.mean(self.loss(params, states, references, horizons)[1] / horizons)
+
     # ----------------------------------------------------------------- the run
     def init(self, key) -> TrainState:
         k_params, k_envs, k_fill, k_run = jax.random.split(key, 4)
@@ -143,4 +157,5 @@ class Trainer:
         summary = {k: jnp.mean(v) for k, v in metrics.items()}
         summary["loss_last"] = metrics["loss"][-1]
         summary["skipped"] = jnp.sum(metrics["skipped"])
+        summary["eval_cost_per_step"] = self.evaluation_cost(state.params)
         return state, summary

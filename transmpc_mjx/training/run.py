@@ -52,6 +52,8 @@ def train(config: TrainConfig, run_dir: str | Path | None = None, resume: bool =
         run_dir = Path(run_dir)
         run_dir.mkdir(parents=True, exist_ok=True)
         if resume:
+            if not (run_dir / checkpoint.CONFIG_FILE).is_file():
+                raise ValueError(f"cannot resume {run_dir}: it holds no run (no {checkpoint.CONFIG_FILE})")
             saved = checkpoint.load_config(run_dir)
             if saved != config:
                 raise ValueError(f"cannot resume {run_dir}: its config differs from the requested one "
@@ -67,6 +69,11 @@ def train(config: TrainConfig, run_dir: str | Path | None = None, resume: bool =
             state = restored
             checkpoint.truncate_log(run_dir, int(state.step))
     metrics: list[dict] = []
+    if int(state.step) == 0:
+        initial = {"step": 0, "eval_cost_per_step": float(jax.jit(trainer.evaluation_cost)(state.params))}
+        metrics.append(initial)
+        if run_dir is not None:
+            checkpoint.append_log(run_dir, initial)
     total = config.steps if stop_after is None else min(stop_after, config.steps)
     while int(state.step) < total:
         started = time.perf_counter()

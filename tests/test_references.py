@@ -1,0 +1,92 @@
+"""Reference paths (SPEC §3): benchmark paths, CSV validation, the training family."""
+import jax
+import numpy as np
+import pytest
+
+from transmpc_mjx.references import builtin_path, load_csv_path, resolve_path, sample_curvature_path
+
+
+def test_sine_path_values():
+    path = builtin_path("sine", 101)
+    k = 25  # t = 2.5 s, x = 12.5 m: a quarter wavelength
+    np.testing.assert_allclose(path.rows[k], [12.5, 1.5, 0.0, 5.0], atol=1e-12)
+    np.testing.assert_allclose(path.rows[0, 2], np.arctan(1.5 * 2 * np.pi / 50), atol=1e-12)
+
+
+def test_dlc_path_values_and_continuity():
+    path = builtin_path("dlc", 200)
+    x, y = path.rows[:, 0], path.rows[:, 1]
+    np.testing.assert_allclose(y[x < 25], 0.0)
+    np.testing.assert_allclose(y[(x >= 45) & (x < 70)], 3.5)
+    np.testing.assert_allclose(y[x >= 90], 0.0, atol=1e-12)
+    assert np.max(np.abs(np.diff(y))) < 0.5 * 1.75 * np.pi / 20 * 1.01
+    k = int(np.argmin(np.abs(x - 35)))
+    np.testing.assert_allclose(path.rows[k, 1:3], [1.75, np.arctan(1.75 * np.pi / 20)], atol=1e-12)
+
+
+def test_unknown_path_rejected():
+    with pytest.raises(ValueError, match="unknown path 'zigzag'"):
+        resolve_path("zigzag", 10)
+
+
+def _write(tmp_path, text, name="p.csv"):
+    file = tmp_path / name
+    file.write_text(text)
+    return file
+
+
+def test_csv_path_resampled_with_heading_and_speed_derived(tmp_path):
+    t = np.linspace(0, 10, 41)  # a circle of radius 10 driven at 2 m/s: turns more than pi
+    angle = 0.2 * t
+    lines = ["t,x,y"] + [f"{a},{10 * np.sin(b)},{10 - 10 * np.cos(b)}" for a, b in zip(t, angle)]
+    path = load_csv_path(_write(tmp_path, "\n".join(lines)))
+    assert len(path) == 101
+    np.testing.assert_allclose(path.rows[:, 2], 0.2 * np.arange(101) * 0.1, atol=0.02)
+    assert path.rows[-1, 2] > np.pi / 2
+    np.testing.assert_allclose(path.rows[5:-5, 3], 2.0, rtol=0.02)
+
+
+def test_csv_heading_is_unwrapped(tmp_path):
+    t = np.arange(0, 8.0, 0.1)
+    phi = np.angle(np.exp(1j * 0.8 * t))  # wraps at pi
+    lines = ["t,x,y,phi,v"] + [f"{a},{0},{0},{b},{1}" for a, b in zip(t, phi)]
+    path = load_csv_path(_write(tmp_path, "\n".join(lines)))
+    assert np.all(np.diff(path.rows[:, 2]) > 0) and path.rows[-1, 2] > np.pi
+
+
+@pytest.mark.parametrize("text, message", [
+    ("t,x\n0,0\n1,1\n", "missing column"),
+    ("t,x,y\n0,0,0\n", "at least two rows"),
+    ("t,x,y\n0,0,0\n0,1,1\n", "must increase"),
+    ("t,x,y\n0,0,0\n1,nan,1\n", "NaN"),
+    ("t,x,y\n0,0,0\n1,abc,1\n", "not a number"),
+])
+def test_malformed_csv_rejected(tmp_path, text, message):
+    with pytest.raises(ValueError, match=message):
+        load_csv_path(_write(tmp_path, text))
+
+
+def test_missing_csv_file_rejected(tmp_path):
+    with pytest.raises(ValueError, match="does not exist"):
+        load_csv_path(tmp_path / "nope.csv")
+
+
+def test_csv_extended_for_lookahead(tmp_path):
+    path = resolve_path(str(_write(tmp_path, "t,x,y\n0,0,0\n1,2,0\n")), 40)
+    assert len(path) == 40
+    np.testing.assert_allclose(path.rows[-1, :2], [7.8, 0.0], atol=1e-9)
+
+
+def test_training_family_is_consistent_and_varied():
+    rows = jax.vmap(lambda k: sample_curvature_path(k, 121, 0.1))(jax.random.split(jax.random.PRNGKey(0), 256))
+    rows = np.asarray(rows)
+    assert np.all(np.isfinite(rows))
+    assert rows[..., 3].min() >= 3.0 - 1e-6 and rows[..., 3].max() <= 8.0 + 1e-6
+    step = np.diff(rows[..., :2], axis=1)
+    chord_heading = np.arctan2(step[..., 1], step[..., 0])
+    mid_heading = 0.5 * (rows[:, 1:, 2] + rows[:, :-1, 2])
+    np.testing.assert_allclose(np.angle(np.exp(1j * (chord_heading - mid_heading))), 0.0, atol=2e-3)
+    lateral_span = rows[..., 1].max(axis=1) - rows[..., 1].min(axis=1)
+    assert (lateral_span < 0.1).mean() > 0.02          # some straight roads
+    assert (lateral_span > 3.0).mean() > 0.2           # and many curvy ones
+    assert (np.ptp(rows[..., 3], axis=1) > 1.0).mean() > 0.2  # speed changes

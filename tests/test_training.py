@@ -1,0 +1,95 @@
+"""Training: the cost falls, checkpoints round-trip, resume equals an uninterrupted run, NaN guard."""
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from transmpc_mjx import load_controller
+from transmpc_mjx.training import build, preset_config, train
+from transmpc_mjx.training.buffer import ReplayBuffer
+
+
+def test_training_lowers_the_held_out_cost(tiny_run):
+    _, result = tiny_run
+    first, last = result.metrics[0], result.metrics[-1]
+    assert first["step"] == 0 and last["step"] == result.config.steps
+    assert last["eval_cost_per_step"] < 0.8 * first["eval_cost_per_step"]
+    assert sum(m.get("skipped", 0) for m in result.metrics) == 0
+
+
+def test_run_folder_contents(tiny_run):
+    run_dir, result = tiny_run
+    assert (run_dir / "policy").is_dir() and (run_dir / "train_state").is_dir()
+    saved = json.loads((run_dir / "config.json").read_text())
+    assert saved["preset"] == "tiny" and saved["n_max"] == result.config.n_max
+    log = [json.loads(line) for line in (run_dir / "log.jsonl").read_text().splitlines()]
+    assert [r["step"] for r in log] == [m["step"] for m in result.metrics]
+
+
+def test_loaded_controller_reproduces_the_trained_policy(tiny_run):
+    run_dir, result = tiny_run
+    ctrl = load_controller(run_dir)
+    rng = np.random.default_rng(0)
+    for horizon in (1, 3, result.config.n_max):
+        x = np.array([0.2, -0.1, 0.05, 5.0, 0.0, 0.01])
+        reference = np.stack([0.5 * np.arange(1, horizon + 1), rng.normal(0, 0.2, horizon),
+                              np.zeros(horizon), np.full(horizon, 5.0)], axis=1)
+        padded = np.concatenate([reference, np.zeros((result.config.n_max - horizon, 4))])
+        expected = result.policy.apply(result.params, jnp.asarray(x, jnp.float32), jnp.asarray(padded, jnp.float32),
+                                       horizon)[:horizon]
+        actions = ctrl(x, reference)
+        assert actions.shape == (horizon, 2) and isinstance(actions, np.ndarray)
+        np.testing.assert_allclose(actions, np.asarray(expected), rtol=1e-6, atol=1e-6)
+        assert np.all(np.abs(actions[:, 0]) <= 3.0) and np.all(np.abs(actions[:, 1]) <= 0.52)
+
+
+def test_resume_matches_an_uninterrupted_run(tiny_run, tiny_config, tmp_path):
+    _, uninterrupted = tiny_run
+    run_dir = tmp_path / "killed"
+    partial = train(tiny_config, run_dir, stop_after=tiny_config.checkpoint_every)
+    assert int(partial.state.step) == tiny_config.checkpoint_every and not (run_dir / "policy").exists()
+    resumed = train(tiny_config, run_dir, resume=True)
+    for a, b in zip(jax.tree.leaves(resumed.params), jax.tree.leaves(uninterrupted.params)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-6, atol=1e-7)
+    steps = [json.loads(line)["step"] for line in (run_dir / "log.jsonl").read_text().splitlines()]
+    assert steps == sorted(set(steps))
+
+
+def test_existing_run_is_not_overwritten_and_resume_needs_same_config(tiny_run, tiny_config):
+    run_dir, _ = tiny_run
+    with pytest.raises(ValueError, match="already holds a run"):
+        train(tiny_config, run_dir)
+    with pytest.raises(ValueError, match="config differs"):
+        train(tiny_config.replace(seed=99), run_dir, resume=True)
+
+
+def test_nan_batch_is_skipped_not_applied(tiny_config):
+    policy, trainer = build(tiny_config)
+    state = trainer.init(jax.random.PRNGKey(0))
+    poisoned = ReplayBuffer.empty(64, 6, tiny_config.n_max, 4).add(
+        jnp.full((64, 6), jnp.nan), jnp.zeros((64, tiny_config.n_max, 4)))
+    params, opt_state, metrics = jax.jit(trainer._learn_phase)(state.params, state.opt_state, poisoned,
+                                                               jax.random.PRNGKey(1))
+    assert float(metrics["skipped"]) == 1.0
+    for a, b in zip(jax.tree.leaves(params), jax.tree.leaves(state.params)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+@pytest.mark.parametrize("overrides, message", [
+    ({"steps": 150}, "multiple of chunk"),
+    ({"batch_size": 0}, "batch_size must be >= 1"),
+    ({"buffer_size": 4}, "buffer_size"),
+    ({"bogus": 1}, "unknown config option"),
+])
+def test_bad_configs_rejected(overrides, message):
+    with pytest.raises(ValueError, match=message):
+        preset_config("tiny", **overrides)
+
+
+def test_unknown_preset_and_policy_rejected():
+    with pytest.raises(ValueError, match="unknown preset"):
+        preset_config("huge")
+    with pytest.raises(ValueError, match="unknown policy"):
+        build(preset_config("tiny", policy="lstm"))
