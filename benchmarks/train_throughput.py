@@ -36,13 +36,14 @@ def phase_times(trainer, state, repeats: int) -> dict:
 
 
 def top_ops(trace_dir: str, count: int = 15) -> list[dict]:
-    """The ops with the most total time in a profile: device streams if any, else host ops."""
+    """The ops with the most total time in a profile: the device's "XLA Ops" line if there is one
+    (nested lines such as "XLA Modules" would count the same time twice), else host ops."""
     events = json.load(gzip.open(next(Path(trace_dir).rglob("*.trace.json.gz"))))["traceEvents"]
-    processes = {e["pid"]: e["args"]["name"] for e in events if e.get("ph") == "M" and e.get("name") == "process_name"}
-    devices = {pid for pid, name in processes.items() if name.startswith("/device:")}
+    threads = {(e["pid"], e["tid"]) for e in events
+               if e.get("ph") == "M" and e.get("name") == "thread_name" and e["args"]["name"] == "XLA Ops"}
     totals = collections.Counter()
     for e in events:
-        if "dur" in e and not e["name"].startswith("$") and (not devices or e["pid"] in devices):
+        if "dur" in e and not e["name"].startswith("$") and (not threads or (e["pid"], e.get("tid")) in threads):
             totals[e["name"]] += e["dur"]
     total = sum(totals.values()) or 1.0
     return [{"op": name[:60], "ms": us / 1e3, "share": us / total} for name, us in totals.most_common(count)]
