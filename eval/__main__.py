@@ -59,10 +59,11 @@ def load_learned(specs) -> dict:
 
 
 def resolve_plant(name: str | None, learned: dict, contact_ok: bool = False):
-    """The evaluation plant and its host step function (None unless a contact twin).
+    """``(plant, step_fn, model)``: the evaluation plant, its host step function (None unless a
+    contact twin) and the analytic plant IPOPT plans with.
 
     Default: the checkpoints' plant. ``<plant>-contact`` asks for the MuJoCo contact twin of
-    ``transmpc_mjx.plants.contact`` (closed loop only).
+    ``transmpc_mjx.plants.contact`` (closed loop only); IPOPT then plans on ``<plant>``'s model.
     """
     from transmpc_mjx.plants import get_plant
 
@@ -76,21 +77,18 @@ def resolve_plant(name: str | None, learned: dict, contact_ok: bool = False):
             raise ValueError(f"plant {name!r} needs transmpc_mjx.plants.contact.contact_twin, which is not "
                              f"available ({error})") from None
         plant, step_fn = contact_twin(name)
-        base = name[: -len(CONTACT_SUFFIX)]
+        model = get_plant(name[: -len(CONTACT_SUFFIX)])
     elif name is not None:
-        plant = get_plant(name)
-        base = plant.name
+        plant = model = get_plant(name)
     elif learned:
-        plant = next(iter(learned.values())).plant
-        base = plant.name
+        plant = model = next(iter(learned.values())).plant
     else:
-        plant = get_plant("vehicle")
-        base = plant.name
+        plant = model = get_plant("vehicle")
     for controller_name, controller in learned.items():
-        if controller.plant.name != base:
+        if controller.plant.name != model.name:
             raise ValueError(f"checkpoint {controller_name!r} controls plant {controller.plant.name!r}, "
-                             f"not {base!r}")
-    return plant, step_fn
+                             f"not {model.name!r}")
+    return plant, step_fn, model
 
 
 def _learned_or_fail(args) -> dict:
@@ -111,7 +109,7 @@ def run_accuracy(args, out: Path) -> str:
     from transmpc_mjx.mpc import IpoptOptions
 
     learned = _learned_or_fail(args)
-    plant, _ = resolve_plant(args.plant, learned)
+    plant, _, _ = resolve_plant(args.plant, learned)
     result = study(plant, learned, _sweep(args, learned), n_states=args.states, seed=args.seed,
                    options=IpoptOptions.tight(args.starts), cache_dir=None if args.no_cache else args.cache)
     return write_accuracy(result, out)
@@ -123,10 +121,10 @@ def run_closed_loop(args, out: Path) -> str:
     from transmpc_mjx.mpc import IpoptMPC
 
     learned = load_learned(args.checkpoint)
-    plant, step_fn = resolve_plant(args.plant, learned, contact_ok=True)
+    plant, step_fn, model = resolve_plant(args.plant, learned, contact_ok=True)
     controllers = dict(learned)
     if args.ipopt or IPOPT in args.checkpoint:
-        controllers[IPOPT] = IpoptMPC(plant, max(args.horizons))
+        controllers[IPOPT] = IpoptMPC(model, max(args.horizons))
     if not controllers:
         raise ValueError("no controller to evaluate: give --checkpoint run folders and/or --ipopt")
     metrics, trajectories = study(plant, controllers, args.paths, args.horizons, n_steps=args.steps, step_fn=step_fn)
@@ -138,7 +136,7 @@ def run_timing(args, out: Path) -> str:
     from transmpc_mjx.evaluation.timing import run_timing as study
 
     learned = _learned_or_fail(args)
-    plant, _ = resolve_plant(args.plant, learned)
+    plant, _, _ = resolve_plant(args.plant, learned)
     result = study(plant, learned, _sweep(args, learned), n_calls=args.calls, n_warmup=args.warmup,
                    batch_sizes=args.batch_sizes)
     return write_timing(result, out)

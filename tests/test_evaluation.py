@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import sys
 
 import numpy as np
 import pytest
@@ -167,13 +168,19 @@ def test_cli_rejects_unknown_controllers_and_inputs(tmp_path, capsys, argv, mess
     assert err.startswith("error: ") and message in err and "Traceback" not in err
 
 
-def test_cli_contact_plant_is_loaded_lazily(tmp_path, capsys):
-    import importlib.util
+def test_cli_contact_plant_without_its_module_is_a_clear_error(tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "transmpc_mjx.plants.contact", None)  # import fails
+    code, _, err = run_cli(capsys, "closed-loop", "--ipopt", "--plant", "vehicle-contact", "--out", tmp_path)
+    assert code == 2 and "transmpc_mjx.plants.contact" in err and "Traceback" not in err
 
-    code, _, err = run_cli(capsys, "closed-loop", "--ipopt", "--plant", "vehicle-contact", "--horizons", 2,
-                           "--steps", 3, "--out", tmp_path)
-    if importlib.util.find_spec("transmpc_mjx.plants.contact") is None:
-        assert code == 2 and "transmpc_mjx.plants.contact" in err and "Traceback" not in err
-    else:
-        assert code == 0, err
-        assert "ipopt" in json.loads((tmp_path / "closed_loop.json").read_text())
+
+def test_cli_closed_loop_on_the_contact_twin(tiny_run, tmp_path, capsys):
+    pytest.importorskip("transmpc_mjx.plants.contact")
+    code, _, err = run_cli(capsys, "closed-loop", "--ipopt", "--plant", "vehicle-contact", "--horizons", 4,
+                           "--steps", 20, "--paths", "sine", "--out", tmp_path)
+    assert code == 0, err
+    run = json.loads((tmp_path / "closed_loop.json").read_text())["ipopt"]["sine"]["4"]
+    assert run["solver_failures"] == 0 and run["finite"] and run["dy"] < 0.5
+    code, _, err = run_cli(capsys, "accuracy", "--checkpoint", tiny_run[0], "--plant", "vehicle-contact",
+                           "--out", tmp_path)
+    assert code == 2 and "supported by closed-loop only" in err

@@ -1,6 +1,8 @@
 """IPOPT reference MPC: same problem as the JAX plant, optimal, warm start harmless, failures loud."""
 from __future__ import annotations
 
+import functools
+
 import casadi as ca
 import jax
 import jax.numpy as jnp
@@ -11,6 +13,7 @@ from transmpc_mjx.cost import rollout_cost
 from transmpc_mjx.evaluation.accuracy import accuracy_set
 from transmpc_mjx.mpc import IpoptFailure, IpoptMPC, IpoptOptions, horizon_cost
 from transmpc_mjx.plants import get_plant
+from transmpc_mjx.references import builtin_path
 
 N = 8
 
@@ -25,25 +28,46 @@ def problems(plant):
     return accuracy_set(plant, n_states=5, seed=3, n_max=N)
 
 
-def test_jax_and_casadi_evaluate_the_same_cost(plant, problems):
-    states, references = problems
+REFERENCE_SPEED = {"vehicle": 5.0, "diffdrive": 0.4}  # SPEC §3 and §5
+
+
+@functools.cache
+def reset_problems(name: str, n: int = 5):
+    """States from the plant's own training reset distribution along windows of the sine path,
+    with their N reference rows (any plant)."""
+    plant = get_plant(name)
+    rows = 10 * n + N + 25
+    table = plant.reference_from_path(builtin_path("sine", rows, plant.dt, REFERENCE_SPEED[name]), rows)
+    windows = np.stack([table[10 * i: 10 * i + N + 25] for i in range(n)])
+    keys = jax.random.split(jax.random.PRNGKey(0), n)
+    states = jax.jit(jax.vmap(plant.sample_initial_state))(keys, jnp.asarray(windows, jnp.float32))
+    return plant, np.asarray(states, float), windows[:, 1:N + 1]
+
+
+ANALYTIC_PLANTS = ["vehicle", "diffdrive"]
+
+
+@pytest.mark.parametrize("name", ANALYTIC_PLANTS)
+def test_jax_and_casadi_evaluate_the_same_cost(name):
+    plant, states, references = reset_problems(name)
     rng = np.random.default_rng(0)
     low, high = np.asarray(plant.u_low), np.asarray(plant.u_high)
-    for horizon in (1, 3, N):
-        V = horizon_cost(plant, horizon)
-        for x0, R in zip(states, references):
-            U = rng.uniform(low, high, (horizon, plant.n_u))
-            with jax.enable_x64(True):
-                v_jax, _ = rollout_cost(plant, jnp.asarray(x0), jnp.asarray(U), jnp.asarray(R[:horizon]), horizon)
-                v_jax = float(v_jax)
-            v_casadi = float(V(x0, U, R[:horizon]))
-            assert v_casadi > 0
-            assert abs(v_jax - v_casadi) <= 1e-10 * max(1.0, abs(v_casadi))
+    U = rng.uniform(low, high, (len(states), N, plant.n_u))  # rows >= horizon are padding for JAX
+    with jax.enable_x64(True):
+        batch = jax.jit(jax.vmap(lambda x0, u, r, h: rollout_cost(plant, x0, u, r, h)[0], in_axes=(0, 0, 0, None)))
+        for horizon in (1, 3, N):
+            v_jax = np.asarray(batch(jnp.asarray(states), jnp.asarray(U), jnp.asarray(references), horizon))
+            assert v_jax.dtype == np.float64
+            V = horizon_cost(plant, horizon)
+            v_casadi = np.array([float(V(x0, u[:horizon], r[:horizon])) for x0, u, r in zip(states, U, references)])
+            assert np.all(v_casadi > 0)
+            np.testing.assert_allclose(v_jax, v_casadi, rtol=1e-10, atol=0)
 
 
-def test_ipopt_solution_is_first_order_optimal(plant, problems):
+@pytest.mark.parametrize("name", ANALYTIC_PLANTS)
+def test_ipopt_solution_is_first_order_optimal(name):
     """The projected reduced gradient of V at IPOPT's optimum vanishes (box bounds active or not)."""
-    states, references = problems
+    plant, states, references = reset_problems(name)
     mpc = IpoptMPC(plant, N, IpoptOptions.tight(n_starts=1))
     V = horizon_cost(plant, N)
     U = ca.SX.sym("U", N, plant.n_u)
@@ -70,8 +94,6 @@ def test_ipopt_solution_is_first_order_optimal(plant, problems):
 
 def test_warm_start_reaches_the_cold_solution(plant):
     """Along a closed loop, the warm-started solver returns what a cold solve returns."""
-    from transmpc_mjx.references import builtin_path
-
     table = plant.reference_from_path(builtin_path("dlc", 80), 80)
     warm = IpoptMPC(plant, N, IpoptOptions(tol=1e-10))
     cold = IpoptMPC(plant, N, IpoptOptions(tol=1e-10, warm_start=False))
