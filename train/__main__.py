@@ -70,7 +70,8 @@ def main(argv=None) -> int:
         policies.make_policy(config.policy, plants.get_plant(config.plant, config.dynamics), config.n_max,
                              **config.model)
         plant_name = Path(config.plant).stem
-        out = args.out or Path("runs") / f"{plant_name}-{config.policy}-{config.preset}"
+        backend = "-mjx" if config.dynamics == "mjx" else ""
+        out = args.out or Path("runs") / f"{plant_name}{backend}-{config.policy}-{config.preset}"
         with tqdm(total=config.steps, desc=f"training {plant_name} ({config.dynamics})", unit="it") as bar:
             def progress(record):
                 bar.n = record["step"]
