@@ -33,11 +33,17 @@ class Subcommand:
     run: Callable[[argparse.Namespace, Path], str]  # writes into the folder, returns Markdown
 
 
-def positive_int(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value
+def int_at_least(minimum: int):
+    """An argparse type: an integer >= ``minimum``."""
+    def parse(text: str) -> int:
+        value = int(text)
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {value}")
+        return value
+    return parse
+
+
+positive_int = int_at_least(1)
 
 
 # ------------------------------------------------------------------------- controllers and plant
@@ -160,17 +166,17 @@ def _accuracy_arguments(p):
     p.add_argument("--no-cache", action="store_true", help="always re-solve")
 
 
-def _closed_loop_arguments(p, horizons_flag="--horizons"):
+def _closed_loop_arguments(p):
     p.add_argument("--ipopt", action="store_true", help="also run IPOPT MPC (or list 'ipopt' in --checkpoint)")
     p.add_argument("--paths", nargs="+", default=["sine", "dlc"], help="built-in paths and/or CSV files t,x,y[,phi][,v]")
-    p.add_argument(horizons_flag, dest="horizons", type=positive_int, nargs="+", default=[5, 10, 15, 20],
+    p.add_argument("--horizons", dest="horizons", type=positive_int, nargs="+", default=[5, 10, 15, 20],
                    help="closed-loop horizons N")
     p.add_argument("--steps", type=positive_int, default=170, help="closed-loop steps (SPEC: 170)")
 
 
 def _timing_arguments(p):
     p.add_argument("--calls", type=positive_int, default=100, help="timed calls per N after the warm-up")
-    p.add_argument("--warmup", type=int, default=10, help="calls per N left out of the median")
+    p.add_argument("--warmup", type=int_at_least(0), default=10, help="calls per N left out of the median")
     p.add_argument("--batch-sizes", type=positive_int, nargs="+", default=[1, 64, 1024],
                    help="batch sizes of the throughput measurement")
 

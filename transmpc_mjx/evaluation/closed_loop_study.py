@@ -31,15 +31,15 @@ def horizons_of(controller, horizons) -> list[int]:
     return [n for n in horizons if n <= controller.n_max]
 
 
-def run_one(plant: Plant, controller, table: np.ndarray, horizon: int, n_steps: int, step_fn=None,
-            progress=None) -> tuple[Trajectory, dict]:
+def run_one(plant: Plant, controller, table: np.ndarray, horizon: int, n_steps: int,
+            step_fn=None) -> tuple[Trajectory, dict]:
     """One closed-loop run and its extra statistics (solver failures and solve time for IPOPT)."""
     if isinstance(controller, Controller) and step_fn is None:
         trajectory = simulate_policy(plant, controller.policy, controller.params, table, horizon, n_steps)
         return trajectory, {}
     if isinstance(controller, IpoptMPC):
         controller.reset()
-    trajectory = simulate_controller(plant, controller, table, horizon, n_steps, step_fn=step_fn, progress=progress)
+    trajectory = simulate_controller(plant, controller, table, horizon, n_steps, step_fn=step_fn)
     if isinstance(controller, IpoptMPC):
         return trajectory, {"solver_failures": controller.n_failures,
                             "median_solve_time": float(np.median(controller.solve_times))}
@@ -55,7 +55,7 @@ def run_closed_loop(plant: Plant, controllers: dict, paths, horizons, n_steps: i
     ``median_solve_time`` for IPOPT); ``trajectories`` has the same keys.
     """
     controllers = {name: lenient(c) if isinstance(c, IpoptMPC) else c for name, c in controllers.items()}
-    n_rows = n_steps + max(horizons) + max(getattr(c, "n_max", 0) for c in controllers.values()) + 1
+    n_rows = n_steps + max([*horizons, *(c.n_max for c in controllers.values())]) + 1
     resolved = [resolve_path(spec, n_rows, plant.dt) for spec in paths]
     names = [p.name for p in resolved]
     if len(set(names)) != len(names):
@@ -63,11 +63,9 @@ def run_closed_loop(plant: Plant, controllers: dict, paths, horizons, n_steps: i
     jobs = [(name, c, p, n) for name, c in controllers.items() for p in resolved for n in horizons_of(c, horizons)]
     metrics = {name: {p.name: {} for p in resolved} for name in controllers}
     trajectories = {name: {p.name: {} for p in resolved} for name in controllers}
-    steps_total = sum(n_steps for _, c, _, _ in jobs if step_fn is not None or not isinstance(c, Controller))
-    with tqdm(total=steps_total, desc="closed loop (step by step)", unit="step", disable=not progress) as bar:
-        for name, controller, path, horizon in jobs:
-            table = plant.reference_from_path(path, n_rows)
-            trajectory, extra = run_one(plant, controller, table, horizon, n_steps, step_fn, bar.update)
-            metrics[name][path.name][horizon] = {**tracking_metrics(plant, trajectory, path.curve), **extra}
-            trajectories[name][path.name][horizon] = trajectory
+    for name, controller, path, horizon in tqdm(jobs, desc="closed loop", unit="run", disable=not progress):
+        table = plant.reference_from_path(path, n_rows)
+        trajectory, extra = run_one(plant, controller, table, horizon, n_steps, step_fn)
+        metrics[name][path.name][horizon] = {**tracking_metrics(plant, trajectory, path.curve), **extra}
+        trajectories[name][path.name][horizon] = trajectory
     return metrics, trajectories

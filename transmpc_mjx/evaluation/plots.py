@@ -8,9 +8,14 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 
-def _save(fig, file: Path) -> Path:
+def _save(fig, file: Path, integer_x: bool = False) -> Path:
+    """Write ``fig`` as PNG (integer ticks on x for plots against N or a step index)."""
+    if integer_x:
+        for ax in fig.axes:
+            ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     file = Path(file)
     file.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
@@ -39,7 +44,7 @@ def plot_accuracy_sequence(accuracy: dict, horizon: int, file: Path) -> Path:
                 ax.fill_between(i, step["median"], step["p95"], alpha=0.2, label=f"{label} median-p95")
         ax.set(xlabel="i (action u_t+i)", ylabel="|u - u*| / (u_max - u_min)", title=f"{name}, N = {horizon}")
         ax.legend(fontsize=7)
-    return _save(fig, file)
+    return _save(fig, file, integer_x=True)
 
 
 def plot_accuracy_first_action(accuracy: dict, file: Path) -> Path:
@@ -55,7 +60,7 @@ def plot_accuracy_first_action(accuracy: dict, file: Path) -> Path:
                     label=f"{label} p95")
         ax.set(xlabel="horizon N", ylabel="|u_t - u_t*| / (u_max - u_min)", title=f"first action {name}")
         ax.legend(fontsize=7)
-    return _save(fig, file)
+    return _save(fig, file, integer_x=True)
 
 
 def plot_closed_loop(plant, trajectories: dict, path_name: str, file: Path) -> Path:
@@ -104,4 +109,4 @@ def plot_timing(timing: dict, file: Path) -> Path:
     right.set(xlabel="horizon N", ylabel="IPOPT time / policy time", title="speed-up")
     left.legend(fontsize=7)
     right.legend(fontsize=7)
-    return _save(fig, file)
+    return _save(fig, file, integer_x=True)

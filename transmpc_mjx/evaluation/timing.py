@@ -7,8 +7,11 @@ of the user-facing call, inputs validation included. Medians drop the first ``n_
 """
 from __future__ import annotations
 
+import os
+import platform
 import time
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 from tqdm import tqdm
@@ -18,6 +21,18 @@ from transmpc_mjx.evaluation.accuracy import batched_apply, serves
 from transmpc_mjx.mpc import IpoptMPC, IpoptOptions
 from transmpc_mjx.plants.base import Plant
 from transmpc_mjx.references import resolve_path
+
+
+def cpu_name() -> str:
+    """The CPU model (from /proc/cpuinfo where there is one), for the record of a timing."""
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
 
 
 class _Recorder:
@@ -77,7 +92,8 @@ def run_timing(plant: Plant, controllers: dict, horizons, n_calls: int = 100, n_
     reference = resolve_path(path, n_rows, plant.dt)
     table = plant.reference_from_path(reference, n_rows)
     mpc = IpoptMPC(plant, max(horizons), options or IpoptOptions())
-    result = {"horizons": horizons, "n_calls": n_calls, "n_warmup": n_warmup, "path": reference.name,
+    result = {"machine": f"{cpu_name()}, {os.cpu_count()} cores, JAX on {jax.devices()[0].platform}",
+              "horizons": horizons, "n_calls": n_calls, "n_warmup": n_warmup, "path": reference.name,
               "ipopt": {}, "controllers": {name: {} for name in controllers}, "ratio": {name: {} for name in controllers}}
     median = lambda times: float(np.median(times[n_warmup:]))
     for horizon in tqdm(horizons, desc="timing", unit="N", disable=not progress):
