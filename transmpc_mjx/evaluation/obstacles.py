@@ -29,7 +29,8 @@ from transmpc_mjx.references import Path, extend_rows, load_csv_path
 
 N_STEPS = 250         # 25 s, 10 m of path at 0.4 m/s: room to pass two obstacles and return
 AWAY_MARGIN = 1.0     # tracking is scored where the reference point clears every safety circle by this (m)
-RETURN_TOLERANCE = 0.1  # returned to the path: final distance to it below this (m)
+RETURN_TOLERANCE = 0.1  # returned to the path: final distance to it below this (m) ..
+LAG_TOLERANCE = 0.5     # .. and caught up with the reference point (so every obstacle was passed)
 
 
 @dataclass(frozen=True)
@@ -199,6 +200,7 @@ def obstacle_metrics(plant: Plant, scenario: Scenario, trajectory: Trajectory) -
     collision = l_c + R_SAFE < 0
     away = clearances(refs[:, :2], scenario.obstacles) > AWAY_MARGIN
     dist = distance_to_curve(xs[:, :2], scenario.path.curve)
+    lag = np.hypot(*(xs[-1, :2] - refs[-1, :2]))
     low, high = np.asarray(plant.u_low), np.asarray(plant.u_high)
     tolerance = 1e-6 * (high - low)
     return {
@@ -209,7 +211,8 @@ def obstacle_metrics(plant: Plant, scenario: Scenario, trajectory: Trajectory) -
         "effort": float((np.asarray(plant.input_weights) * us**2).sum()),
         "inputs_in_bounds": bool(np.all((us >= low - tolerance) & (us <= high + tolerance))),
         "max_abs_v": float(np.abs(xs[:, 3]).max()), "max_abs_w": float(np.abs(xs[:, 4]).max()),
-        "final_dist": float(dist[-1]), "returned": bool(dist[-1] < RETURN_TOLERANCE),
+        "final_dist": float(dist[-1]), "final_lag": float(lag),
+        "returned": bool(dist[-1] < RETURN_TOLERANCE and lag < LAG_TOLERANCE),
         "finite": bool(np.all(np.isfinite(trajectory.states))),
     }
 
