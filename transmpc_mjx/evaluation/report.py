@@ -122,9 +122,10 @@ def timing_markdown(timing: dict) -> str:
     throughput = _table(["controller", *[f"batch {b}" for b in batches]],
                         [[c, *[f"{per_b[b]:.4g}" for b in batches]] for c, per_b in timing["throughput"].items()])
     return (f"## Run time\n\nMedian over {timing['n_calls']} calls after {timing['n_warmup']} warm-up calls, "
-            f"inputs from IPOPT's closed loop on `{timing['path']}` (IPOPT warm-started). Both in the same run on "
-            f"{timing['machine']}.\n\n"
-            + _table(header, rows) + "\n\nPolicy batch throughput at N = N_max (sequences/s):\n\n" + throughput)
+            f"inputs from IPOPT's closed loop on `{timing['path']}` (IPOPT warm-started). IPOPT and the policies "
+            f"(jit, batch 1) in the same run on the CPU: {timing['machine']}.\n\n"
+            + _table(header, rows) + f"\n\nPolicy batch throughput at N = N_max (sequences/s) on "
+            f"{timing['throughput_device']}:\n\n" + throughput)
 
 
 def write_timing(timing: dict, out: Path) -> str:

@@ -2,8 +2,10 @@
 
 For each horizon, IPOPT drives the vehicle along a benchmark path (so every solve is warm-started
 from the previous one, as in deployment) and each call is timed; the learned controllers are then
-timed on exactly the same (state, reference) inputs, one call each (jit, batch 1). Both timings are
-of the user-facing call, inputs validation included. Medians drop the first ``n_warmup`` calls.
+timed on exactly the same (state, reference) inputs, one call each (jit, batch 1, on the CPU even
+where JAX has an accelerator: IPOPT runs there). Both timings are of the user-facing call, input
+validation included. Medians drop the first ``n_warmup`` calls. Batch throughput is measured on
+JAX's default device, which the result names.
 """
 from __future__ import annotations
 
@@ -17,6 +19,7 @@ import numpy as np
 from tqdm import tqdm
 
 from transmpc_mjx.closed_loop import simulate_controller
+from transmpc_mjx.controller import Controller
 from transmpc_mjx.evaluation.accuracy import batched_apply, serves
 from transmpc_mjx.mpc import IpoptMPC, IpoptOptions
 from transmpc_mjx.plants.base import Plant
@@ -59,6 +62,12 @@ def time_calls(controller, inputs) -> list[float]:
     return times
 
 
+def on_cpu(controller: Controller) -> Controller:
+    """The same controller with its parameters on the host CPU."""
+    cpu = jax.devices("cpu")[0]
+    return Controller(controller.policy, jax.device_put(controller.params, cpu), controller.name)
+
+
 def throughput(controller, states, references, batch_sizes, repeats: int = 5) -> dict:
     """Sequences per second of the vmapped policy at N = N_max for each batch size."""
     apply, policy = batched_apply(controller.policy), controller.policy
@@ -92,19 +101,21 @@ def run_timing(plant: Plant, controllers: dict, horizons, n_calls: int = 100, n_
     reference = resolve_path(path, n_rows, plant.dt)
     table = plant.reference_from_path(reference, n_rows)
     mpc = IpoptMPC(plant, max(horizons), options or IpoptOptions())
-    result = {"machine": f"{cpu_name()}, {os.cpu_count()} cores, JAX on {jax.devices()[0].platform}",
+    result = {"machine": f"{cpu_name()}, {os.cpu_count()} cores", "throughput_device": str(jax.devices()[0]),
               "horizons": horizons, "n_calls": n_calls, "n_warmup": n_warmup, "path": reference.name,
               "ipopt": {}, "controllers": {name: {} for name in controllers}, "ratio": {name: {} for name in controllers}}
     median = lambda times: float(np.median(times[n_warmup:]))
+    cpu_controllers = {name: on_cpu(c) for name, c in controllers.items()}
     for horizon in tqdm(horizons, desc="timing", unit="N", disable=not progress):
         mpc.reset()
         recorder = _Recorder(mpc)
         simulate_controller(plant, recorder, table, horizon, n_steps)
         result["ipopt"][horizon] = median(recorder.times)
-        for name, controller in controllers.items():
-            if serves(controller, horizon):
-                result["controllers"][name][horizon] = median(time_calls(controller, recorder.inputs))
-                result["ratio"][name][horizon] = result["ipopt"][horizon] / result["controllers"][name][horizon]
+        with jax.default_device(jax.devices("cpu")[0]):
+            for name, controller in cpu_controllers.items():
+                if serves(controller, horizon):
+                    result["controllers"][name][horizon] = median(time_calls(controller, recorder.inputs))
+                    result["ratio"][name][horizon] = result["ipopt"][horizon] / result["controllers"][name][horizon]
     states = np.stack([x for x, _ in recorder.inputs])
     result["throughput"] = {
         name: throughput(controller, states, np.stack([table[k + 1: k + 1 + controller.n_max] for k in range(n_steps)]),
