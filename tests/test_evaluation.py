@@ -127,14 +127,15 @@ def test_cli_timing(tiny_run, tmp_path, capsys):
 def test_cli_all_writes_a_report(tiny_run, tmp_path, capsys):
     run_dir, _ = tiny_run
     code, out, _ = run_cli(capsys, "all", "--checkpoint", run_dir, "--states", 2, "--starts", 1,
-                           "--sweep-horizons", 4, "--horizons", 4, "--steps", 10, "--calls", 3, "--warmup", 1,
+                           "--sweep-horizons", 4, "--horizons", 4, "--paths", "sine", "--steps", 10,
+                           "--calls", 3, "--warmup", 1,
                            "--batch-sizes", 2, "--cache", tmp_path / "cache", "--out", tmp_path / "report")
     assert code == 0, out
     report = (tmp_path / "report" / "report.md").read_text()
     for section in ("Open-loop accuracy", "Closed loop", "Run time", "python -m eval all"):
         assert section in report
     for name in ("accuracy.json", "closed_loop.json", "closed_loop.csv", "timing.json", "timing.png",
-                 "closed_loop_sine.png", "closed_loop_dlc.png"):
+                 "closed_loop_sine.png", "accuracy_sequence.png"):
         assert (tmp_path / "report" / name).is_file()
 
 

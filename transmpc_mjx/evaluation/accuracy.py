@@ -122,12 +122,15 @@ def compare(plant: Plant, actions, optima: dict, states, references, horizon: in
     first action, the whole sequence, and step by step.
     """
     ok = optima["success"]
+    if not ok.any():
+        raise ValueError(f"IPOPT solved none of the {len(ok)} accuracy problems at N = {horizon}")
     span = np.asarray(plant.u_high) - np.asarray(plant.u_low)
     err = np.abs(actions[ok] - optima["U"][ok]) / span
     V = horizon_cost(plant, horizon).map(int(ok.sum()))
-    costs = np.asarray(V(states[ok].T, actions[ok].transpose(1, 0, 2).reshape(horizon, -1),
-                         references[ok, :horizon].transpose(1, 0, 2).reshape(horizon, -1))).ravel()
-    gap = (costs - optima["V"][ok]) / optima["V"][ok]
+    columns = lambda a: a[ok, :horizon].transpose(1, 0, 2).reshape(horizon, -1)  # casadi's map: side by side
+    cost = lambda U: np.asarray(V(states[ok].T, columns(U), columns(references))).ravel()
+    v_star = cost(optima["U"])  # the same single-shooting evaluation for both sequences
+    gap = (cost(actions) - v_star) / v_star
     per_input = lambda e: {name: _spread(e[..., j]) for j, name in enumerate(plant.input_names)}
     return {
         "first_action": per_input(err[:, 0]),
