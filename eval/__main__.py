@@ -1,6 +1,6 @@
 """python -m eval: judge learned explicit MPC controllers against IPOPT.
 
-Sub-commands (one entry each in SUBCOMMANDS, so more can be added):
+Sub-commands:
   accuracy     open-loop relative error and cost gap against IPOPT's optima (SPEC §4)
   closed-loop  dy, dist, J, C on sine / dlc / CSV paths for a list of horizons (Tables II/III)
   timing       time per control sequence, policy vs IPOPT, and policy batch throughput (Fig. 7)
@@ -182,9 +182,11 @@ def _timing_arguments(p):
 
 
 def _sweep_argument(p, flag="--horizons"):
-    p.add_argument(flag, dest="sweep", type=positive_int, nargs="+", help="horizons N (default 1..N_max)")
+    p.add_argument(flag, dest="sweep", type=positive_int, nargs="+",
+                   help="horizons N of the accuracy and timing studies (default 1..N_max)")
 
 
+# One entry per sub-command: adding one here (help, its arguments, its run function) extends the CLI.
 SUBCOMMANDS: dict[str, Subcommand] = {
     "accuracy": Subcommand("open-loop accuracy against IPOPT (Fig. 5)",
                            lambda p: (_sweep_argument(p), _accuracy_arguments(p)), run_accuracy),
@@ -199,7 +201,8 @@ SUBCOMMANDS: dict[str, Subcommand] = {
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m eval", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m eval", description=__doc__.split("\n\nThe library")[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     commands = parser.add_subparsers(dest="command", required=True)
     for name, command in SUBCOMMANDS.items():
         p = commands.add_parser(name, help=command.help, description=command.help)
