@@ -14,6 +14,10 @@ unchanged; with a single obstacle size it is a constant and SPEC's 7-dimensional
 ``dynamics`` and ``stage_cost`` are written once over :mod:`transmpc_mjx.ops` (JAX for training,
 CasADi for IPOPT). The task functions (cost, features, samplers) never call the dynamics, so an
 MJX twin can reuse them with ``dataclasses.replace``.
+
+Known limit of SPEC's intrusion-only penalty: at 0.4 m/s an N = 20 horizon looks 0.8 m ahead,
+less than the 0.7-1 m pass distance, and the penalty has no gradient outside the safety circle,
+so even IPOPT tends to stop in front of an obstacle on the path (safe, but it never passes).
 """
 from __future__ import annotations
 
@@ -39,8 +43,8 @@ NO_OBSTACLE = 100.0          # distance (m) of the stand-in obstacle of an obsta
 STATE_WEIGHTS = (1.0, 1.0, 0.5, 1.0)
 # A light spin damping: a 1 m-radius turn at 0.4 m/s (w = 0.4) costs as much as 6 cm of position.
 W_WEIGHT = 0.02
-# Increments at their bound cost 6 mm^2 (dv) and 2 mm^2 (dw) of position error: smooth commands
-# that still reach the bounds when the obstacle demands it.
+# Increments at their bound cost as much as 8 cm (dv) and 4 cm (dw) of position error: smooth
+# commands that still reach the bounds when the obstacle demands it.
 U_WEIGHTS = (1.0, 1.0)
 # Collision weight: passing an obstacle centred on the path needs a lateral offset
 # D = r_ego + r_obs + r_safe; balancing w_c (D - y)^2 against the position term y^2 leaves an
