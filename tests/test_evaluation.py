@@ -119,7 +119,9 @@ def test_cli_timing(tiny_run, tmp_path, capsys):
     ratio = timing["ratio"][run_dir.name]
     assert set(ratio) == {"2", "8"}
     for n in ("2", "8"):
-        assert ratio[n] == pytest.approx(timing["ipopt"][n] / timing["controllers"][run_dir.name][n])
+        for clock in ("wall", "cpu"):
+            policy = timing["controllers"][run_dir.name][n][clock]
+            assert policy > 0 and ratio[n][clock] == pytest.approx(timing["ipopt"][n][clock] / policy)
     assert set(timing["throughput"][run_dir.name]) == {"1", "8"}
     assert (tmp_path / "timing.png").is_file()
 

@@ -97,14 +97,18 @@ def plot_closed_loop(plant, trajectories: dict, path_name: str, file: Path) -> P
 
 
 def plot_timing(timing: dict, file: Path) -> Path:
-    """Fig. 7: time per control sequence against N (log scale), and IPOPT's time over the policy's."""
+    """Fig. 7: time per control sequence against N (log scale; solid wall, dashed CPU time), and
+    IPOPT's time over the policy's."""
     fig, (left, right) = plt.subplots(1, 2, figsize=(10, 3.5))
-    horizons = sorted(timing["ipopt"])
-    left.plot(horizons, [1e3 * timing["ipopt"][n] for n in horizons], "k-o", label="IPOPT")
-    for name, per_n in timing["controllers"].items():
+    series = [("IPOPT", timing["ipopt"], None), *[(name, per_n, timing["ratio"][name])
+                                                    for name, per_n in timing["controllers"].items()]]
+    for label, per_n, ratio in series:
         ns = sorted(per_n)
-        left.plot(ns, [1e3 * per_n[n] for n in ns], marker="o", label=name)
-        right.plot(ns, [timing["ratio"][name][n] for n in ns], marker="o", label=name)
+        line, = left.plot(ns, [1e3 * per_n[n]["wall"] for n in ns], marker="o", label=f"{label} wall")
+        left.plot(ns, [1e3 * per_n[n]["cpu"] for n in ns], ls="--", color=line.get_color(), label=f"{label} CPU")
+        if ratio is not None:
+            right.plot(ns, [ratio[n]["wall"] for n in ns], marker="o", color=line.get_color(), label=f"{label} wall")
+            right.plot(ns, [ratio[n]["cpu"] for n in ns], ls="--", color=line.get_color(), label=f"{label} CPU")
     left.set(yscale="log", xlabel="horizon N", ylabel="time per sequence [ms]", title="median time per sequence")
     right.set(xlabel="horizon N", ylabel="IPOPT time / policy time", title="speed-up")
     left.legend(fontsize=7)

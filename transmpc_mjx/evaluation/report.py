@@ -111,19 +111,24 @@ def write_closed_loop(plant, metrics: dict, trajectories: dict, out: Path) -> st
 
 # ---------------------------------------------------------------------------------------- timing
 def timing_markdown(timing: dict) -> str:
-    """Median time per sequence per N for IPOPT and each controller, the ratio, and throughput."""
+    """Median time per sequence per N (wall and CPU) for IPOPT and each controller, the ratios,
+    and the batch throughput."""
     names = list(timing["controllers"])
+    both = lambda t: f"{1e3 * t['wall']:.3f} / {1e3 * t['cpu']:.3f}"
     header = ["N", "IPOPT [ms]", *[f"{c} [ms]" for c in names], *[f"IPOPT / {c}" for c in names]]
-    rows = [[str(n), f"{1e3 * timing['ipopt'][n]:.3f}",
-             *[_fmt(1e3 * timing["controllers"][c][n]) if n in timing["controllers"][c] else "—" for c in names],
-             *[f"{timing['ratio'][c][n]:.1f}x" if n in timing["ratio"][c] else "—" for c in names]]
+    rows = [[str(n), both(timing["ipopt"][n]),
+             *[both(timing["controllers"][c][n]) if n in timing["controllers"][c] else "—" for c in names],
+             *[f"{timing['ratio'][c][n]['wall']:.1f}x / {timing['ratio'][c][n]['cpu']:.1f}x"
+               if n in timing["ratio"][c] else "—" for c in names]]
             for n in timing["horizons"]]
     batches = sorted({b for per_b in timing["throughput"].values() for b in per_b})
     throughput = _table(["controller", *[f"batch {b}" for b in batches]],
                         [[c, *[f"{per_b[b]:.4g}" for b in batches]] for c, per_b in timing["throughput"].items()])
     return (f"## Run time\n\nMedian over {timing['n_calls']} calls after {timing['n_warmup']} warm-up calls, "
             f"inputs from IPOPT's closed loop on `{timing['path']}` (IPOPT warm-started). IPOPT and the policies "
-            f"(jit, batch 1) in the same run on the CPU: {timing['machine']}.\n\n"
+            f"(jit, batch 1) in the same run on the CPU: {timing['machine']}. Each cell is wall / CPU time: "
+            f"the process CPU time is what a call takes on an idle machine, the wall time also counts other "
+            f"processes' use of the cores.\n\n"
             + _table(header, rows) + f"\n\nPolicy batch throughput at N = N_max (sequences/s) on "
             f"{timing['throughput_device']}:\n\n" + throughput)
 

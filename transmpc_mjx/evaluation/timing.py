@@ -38,6 +38,17 @@ def cpu_name() -> str:
     return platform.processor() or platform.machine()
 
 
+def timed_call(controller, state, reference):
+    """``controller(state, reference)`` with its wall time and the process CPU time it used.
+
+    CPU time is what the call would take on an otherwise idle machine (single-threaded callers);
+    on a shared machine the wall time also counts the time other processes held the cores.
+    """
+    wall, cpu = time.perf_counter(), time.process_time()
+    actions = controller(state, reference)
+    return actions, (time.perf_counter() - wall, time.process_time() - cpu)
+
+
 class _Recorder:
     """Wraps a controller, timing each call and keeping its inputs."""
 
@@ -45,21 +56,10 @@ class _Recorder:
         self.controller, self.inputs, self.times = controller, [], []
 
     def __call__(self, state, reference):
-        start = time.perf_counter()
-        actions = self.controller(state, reference)
-        self.times.append(time.perf_counter() - start)
+        actions, times = timed_call(self.controller, state, reference)
+        self.times.append(times)
         self.inputs.append((np.array(state), np.array(reference)))
         return actions
-
-
-def time_calls(controller, inputs) -> list[float]:
-    """Wall time of ``controller(state, reference)`` for each input pair."""
-    times = []
-    for state, reference in inputs:
-        start = time.perf_counter()
-        controller(state, reference)
-        times.append(time.perf_counter() - start)
-    return times
 
 
 def on_cpu(controller: Controller) -> Controller:
@@ -92,8 +92,9 @@ def run_timing(plant: Plant, controllers: dict, horizons, n_calls: int = 100, n_
     """Median time per sequence for IPOPT and each learned controller per N, their ratio, and the
     learned controllers' batch throughput.
 
-    Returns ``{"horizons", "ipopt": {N: seconds}, "controllers": {name: {N: seconds}},
-    "ratio": {name: {N: ipopt / policy}}, "throughput": {name: {batch: sequences/s}}}``.
+    Returns ``{"horizons", "ipopt": {N: times}, "controllers": {name: {N: times}},
+    "ratio": {name: {N: ipopt / policy}}, "throughput": {name: {batch: sequences/s}}, ...}`` where
+    times and ratios are ``{"wall": s, "cpu": s}`` (see :func:`timed_call`).
     """
     horizons = sorted(horizons)
     n_steps = n_warmup + n_calls
@@ -104,18 +105,22 @@ def run_timing(plant: Plant, controllers: dict, horizons, n_calls: int = 100, n_
     result = {"machine": f"{cpu_name()}, {os.cpu_count()} cores", "throughput_device": str(jax.devices()[0]),
               "horizons": horizons, "n_calls": n_calls, "n_warmup": n_warmup, "path": reference.name,
               "ipopt": {}, "controllers": {name: {} for name in controllers}, "ratio": {name: {} for name in controllers}}
-    median = lambda times: float(np.median(times[n_warmup:]))
+    def medians(times):
+        wall, cpu = np.asarray(times[n_warmup:]).T
+        return {"wall": float(np.median(wall)), "cpu": float(np.median(cpu))}
+
     cpu_controllers = {name: on_cpu(c) for name, c in controllers.items()}
     for horizon in tqdm(horizons, desc="timing", unit="N", disable=not progress):
         mpc.reset()
         recorder = _Recorder(mpc)
         simulate_controller(plant, recorder, table, horizon, n_steps)
-        result["ipopt"][horizon] = median(recorder.times)
+        ipopt = result["ipopt"][horizon] = medians(recorder.times)
         with jax.default_device(jax.devices("cpu")[0]):
             for name, controller in cpu_controllers.items():
                 if serves(controller, horizon):
-                    result["controllers"][name][horizon] = median(time_calls(controller, recorder.inputs))
-                    result["ratio"][name][horizon] = result["ipopt"][horizon] / result["controllers"][name][horizon]
+                    policy = medians([timed_call(controller, x, r)[1] for x, r in recorder.inputs])
+                    result["controllers"][name][horizon] = policy
+                    result["ratio"][name][horizon] = {k: ipopt[k] / policy[k] for k in policy}
     states = np.stack([x for x, _ in recorder.inputs])
     result["throughput"] = {
         name: throughput(controller, states, np.stack([table[k + 1: k + 1 + controller.n_max] for k in range(n_steps)]),
