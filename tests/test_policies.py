@@ -1,0 +1,150 @@
+"""Every registered policy: shapes, bounds, padding invariance, gradients, learning, capacity.
+
+Parametrised over ``list_policies()``, so a newly registered architecture is covered without
+editing this file. Models are tiny here (compilation dominates the run time).
+"""
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from transmpc_mjx.cost import rollout_cost
+from transmpc_mjx.plants import get_plant
+from transmpc_mjx.policies import count_parameters, list_policies, make_policy
+from transmpc_mjx.policies.bidirectional import reverse_valid
+from transmpc_mjx.training import build, preset_config, train
+
+N_MAX = 8
+SIZES = {"d_embed": 16, "n_heads": 2, "d_ff": 16, "n_layers": 1}
+MLP_HORIZON = 5  # the one N the fixed-horizon MLP serves in these tests
+PAPER_SIZES = {"d_embed": 256, "n_heads": 4, "d_ff": 256, "n_layers": 3}
+PAPER_N_MAX = 20
+# The paper (Sec. V-B) fixes MPC-MLP at 3 x 256, about 0.17 M parameters at N = 20: it is not
+# capacity-matched (despite the paper's "similar parameter counts"), so it is exempt below.
+NOT_CAPACITY_MATCHED = {"mlp"}
+
+
+def sizes_for(name, sizes=SIZES):
+    return {**sizes, "horizon": MLP_HORIZON} if name == "mlp" else dict(sizes)
+
+
+@pytest.fixture(scope="module")
+def plant():
+    return get_plant("vehicle")
+
+
+@pytest.fixture(scope="module", params=list_policies())
+def built(request, plant):
+    policy = make_policy(request.param, plant, N_MAX, **sizes_for(request.param))
+    return policy, policy.init(jax.random.PRNGKey(0))
+
+
+def horizons_of(policy):
+    return [policy.fixed_horizon] if policy.fixed_horizon else [1, 4, N_MAX - 1]
+
+
+def sample_inputs(key, plant, batch):
+    """Perturbed reset states with their reference windows (rows r_{t+1} .. r_{t+N_MAX})."""
+    k_ref, k_state = jax.random.split(key)
+    tables = jax.vmap(lambda k: plant.sample_training_reference(k, N_MAX + 1))(jax.random.split(k_ref, batch))
+    states = jax.vmap(plant.sample_initial_state)(jax.random.split(k_state, batch), tables)
+    return states, tables[:, 1:]
+
+
+def test_reverse_valid_reverses_real_rows_only():
+    x = jnp.arange(6.0)
+    np.testing.assert_array_equal(reverse_valid(x, 4), [3, 2, 1, 0, 4, 5])
+    np.testing.assert_array_equal(reverse_valid(reverse_valid(x, 4), 4), x)
+
+
+def test_shape_and_bounds(built, plant):
+    policy, params = built
+    states, references = sample_inputs(jax.random.PRNGKey(1), plant, 16)
+    references = references * 50.0  # far outside the training range: outputs must still be in the box
+    actions = jax.vmap(policy.apply, in_axes=(None, 0, 0, None))(params, states, references, horizons_of(policy)[-1])
+    assert actions.shape == (16, N_MAX, plant.n_u)
+    assert np.all(np.isfinite(actions))
+    assert np.all(actions >= np.asarray(plant.u_low)) and np.all(actions <= np.asarray(plant.u_high))
+
+
+def test_padding_invariance(built, plant):
+    """Actions for horizon N ignore the padding (random or NaN) and match an unpadded model.
+
+    Where parameter shapes depend on N_max (the Transformer's positional table) no unpadded
+    model exists with the same parameters; then only padding content is varied.
+    """
+    policy, params = built
+    apply = jax.jit(policy.apply)
+    states, references = sample_inputs(jax.random.PRNGKey(2), plant, 1)
+    x, reference = states[0], references[0]
+    for n in horizons_of(policy):
+        real = jnp.arange(N_MAX)[:, None] < n
+        base = apply(params, x, reference, n)[:n]
+        garbage = jnp.where(real, reference, 1e3 * jax.random.normal(jax.random.PRNGKey(n), reference.shape))
+        nan = jnp.where(real, reference, jnp.nan)
+        np.testing.assert_allclose(apply(params, x, garbage, n)[:n], base, rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(apply(params, x, nan, n)[:n], base, rtol=1e-5, atol=1e-6)
+        unpadded = make_policy(policy.name, plant, n, **sizes_for(policy.name))
+        if jax.tree.map(jnp.shape, unpadded.init(jax.random.PRNGKey(0))) == jax.tree.map(jnp.shape, params):
+            np.testing.assert_allclose(unpadded.apply(params, x, reference[:n], n), base, rtol=1e-5, atol=1e-6)
+
+
+def test_gradients_are_finite(built, plant):
+    """Rollout-cost gradients with mixed horizons; policy gradients with NaN padding."""
+    policy, params = built
+    states, references = sample_inputs(jax.random.PRNGKey(3), plant, 6)
+    horizons = jnp.resize(jnp.array(horizons_of(policy)), 6)
+
+    def cost(p):
+        def one(s, reference, n):
+            actions = policy.apply(p, plant.observe(s), reference, n)
+            return rollout_cost(plant, s, actions, reference, n)[0]
+        return jnp.mean(jax.vmap(one)(states, references, horizons))
+
+    def first_rows(p):
+        nan = jnp.where(jnp.arange(N_MAX)[:, None] < horizons[0], references[0], jnp.nan)
+        return jnp.sum(policy.apply(p, plant.observe(states[0]), nan, horizons[0])[:horizons[0]])
+
+    for grads in (jax.grad(cost)(params), jax.grad(first_rows)(params)):
+        leaves = jax.tree.leaves(grads)
+        assert all(np.all(np.isfinite(g)) for g in leaves)
+        assert sum(float(jnp.sum(jnp.abs(g))) for g in leaves) > 0.0
+
+
+@pytest.mark.parametrize("name", list_policies())
+def test_learns_on_tiny_problem(name):
+    """Training lowers the held-out cost well below the box-centre (zero) action's.
+
+    No input-independent action sequence beats the box centre by more than 0.1% on this set
+    (checked by optimising one shared sequence), so a policy that ignores its inputs fails.
+    """
+    config = preset_config("tiny").replace(policy=name, model=sizes_for(name), n_max=N_MAX, steps=80, chunk=80,
+                                           checkpoint_every=80)
+    result = train(config)
+    evaluation = [m["eval_cost_per_step"] for m in result.metrics]
+    print(f"{name}: held-out cost per step {evaluation}, box centre {centre_action_cost(config):.3f}")
+    assert np.all(np.isfinite(evaluation))
+    assert evaluation[-1] < 0.9 * centre_action_cost(config)
+
+
+def centre_action_cost(config):
+    """Held-out cost per step of always applying the centre of the input box."""
+    _, trainer = build(config)
+    states, references, horizons = trainer.evaluation_set
+    centre = 0.5 * (jnp.asarray(trainer.plant.u_low) + jnp.asarray(trainer.plant.u_high))
+    actions = jnp.broadcast_to(centre, (config.n_max, trainer.plant.n_u))
+    values = jax.vmap(lambda s, r, n: rollout_cost(trainer.plant, s, actions, r, n)[0])(states, references, horizons)
+    return float(jnp.mean(values / horizons))
+
+
+@pytest.mark.parametrize("name", sorted(set(list_policies()) - NOT_CAPACITY_MATCHED))
+def test_paper_size_parameters_match_transformer(name, plant):
+    def parameters(policy_name):
+        policy = make_policy(policy_name, plant, PAPER_N_MAX, **PAPER_SIZES)
+        return count_parameters(jax.eval_shape(policy.init, jax.random.PRNGKey(0)))
+
+    reference, count = parameters("transmpc"), parameters(name)
+    print(f"{name}: {count:,} parameters at paper size (transmpc {reference:,})")
+    assert abs(count / reference - 1.0) <= 0.2
