@@ -1,7 +1,7 @@
 <!--
   The SPEC §1 passenger car as a planar rigid body for MJX training.
 
-  Chassis: slide x, slide y, hinge yaw (world frame), so qpos = [px, py, phi, steer_fl, steer_fr].
+  Chassis: slide x, slide y, hinge yaw (world frame): qpos = [px, py, phi, steer_fl, steer_fr].
   Total mass 1412 kg and yaw inertia 1536.7 kg m^2 about the CoG, which sits on the yaw axis
   (the chassis inertial is offset 23.7 mm forward to balance the four 20 kg wheels); front axle
   lf = 1.06 m ahead of the CoG, rear axle lr = 1.85 m behind it, track 1.6 m.
@@ -12,7 +12,8 @@
     front_slip   affine gain: F = kf * v_lat(front axle) * ctrl, ctrl = 1/vx
     front_steer  F = kf * ctrl, ctrl = -delta       (front_slip + front_steer = kf * slip angle)
     rear_slip    affine gain: F = kr * v_lat(rear axle) * ctrl, ctrl = 1/vx
-    steer_fl/fr  visual steering servos that turn the front wheels to delta
+    steer_fl/fr  steering servos that turn the front wheels to delta (viewer, renders and the
+                 contact twin; the MJX plant welds them: the tyre law steers with delta itself)
   The velocity-dependent gains enter MuJoCo's implicitfast step, which keeps the stiff lateral
   tyre dynamics stable at low speed. vehicle_contact.xml is generated from this file
   (transmpc_mjx/plants/contact.py) with a free chassis and wheels rolling on the floor.

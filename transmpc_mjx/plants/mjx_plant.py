@@ -47,17 +47,23 @@ MJCF_DIR = Path(__file__).resolve().parents[2] / "mjcf"
 SOLVER_OPTIONS = ("iterations", "ls_iterations", "integrator", "solver")
 
 
-def load_model(xml_path: str | Path, timestep: float, options: dict | None = None) -> mujoco.MjModel:
+def load_model(xml_path: str | Path, timestep: float, options: dict | None = None,
+               edit: Callable[[mujoco.MjSpec], None] | None = None) -> mujoco.MjModel:
     """Parse an MJCF file, set the physics time step and solver options, and check MJX supports it.
 
+    ``edit`` may change the parsed ``MjSpec`` before it is compiled (e.g. drop visual joints).
     Raises ValueError naming the problem (missing or malformed file, unknown option, a feature MJX
-    does not implement) before anything is compiled.
+    does not implement) before anything is compiled by XLA.
     """
     xml_path = Path(xml_path)
     if not xml_path.is_file():
         raise ValueError(f"MJCF file {xml_path} does not exist")
     try:
-        model = mujoco.MjModel.from_xml_path(str(xml_path))
+        spec = mujoco.MjSpec.from_file(str(xml_path))
+        if edit is not None:
+            edit(spec)
+        spec.compiler.fusestatic = True  # bodies without joints merge into their parent: a smaller MJX program
+        model = spec.compile()
     except ValueError as error:
         raise ValueError(f"MJCF file {xml_path} does not load: {error}") from None
     if not timestep > 0:

@@ -17,22 +17,30 @@ SUBSTEPS = 10
 V_MIN = 1.0  # m/s: floor on vx in the slip angle
 
 
+def _weld_steering(spec) -> None:
+    """Drop the visual steering hinges and their servos: the tyre law steers with delta itself,
+    and three chassis joints compile to a smaller (faster to build) MJX program than five."""
+    for name in ("steer_fl", "steer_fr"):
+        spec.delete(spec.actuator(name))
+        spec.delete(spec.joint(name))
+
+
 def make_vehicle_mjx(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "vehicle.xml") -> Plant:
-    """The SPEC §1 vehicle on MJX: state s = [qpos, qvel] of ``vehicle.xml``, x = [px, py, phi,
-    vx, vy, w] with body-frame speeds, input [ax, delta]."""
+    """The SPEC §1 vehicle on MJX: s = [qpos, qvel] of ``vehicle.xml`` with the steering welded
+    (s = [px, py, phi, vx_world, vy_world, w]), x = [px, py, phi, vx, vy, w] with body-frame
+    speeds, input [ax, delta]."""
     from transmpc_mjx.plants.vehicle import make_vehicle
 
     task = make_vehicle()
-    model = load_model(xml, timestep=task.dt / n_substeps)
+    model = load_model(xml, timestep=task.dt / n_substeps, edit=_weld_steering)
     chassis = PlanarBody(model)
-    ctrl = Ctrl(model, ("drive", "front_slip", "front_steer", "rear_slip", "steer_fl", "steer_fr"))
+    ctrl = Ctrl(model, ("drive", "front_slip", "front_steer", "rear_slip"))
     mass = float(model.body_subtreemass[model.body("chassis").id])
 
     def tyre_law(s0, data, u):
         vx, _ = chassis.body_velocity(data)
         inverse_speed = 1.0 / jnp.maximum(vx, V_MIN)
-        return ctrl(drive=mass * u[0], front_slip=inverse_speed, front_steer=-u[1], rear_slip=inverse_speed,
-                    steer_fl=u[1], steer_fr=u[1])
+        return ctrl(drive=mass * u[0], front_slip=inverse_speed, front_steer=-u[1], rear_slip=inverse_speed)
 
     return dataclasses.replace(
         task, name="vehicle", dynamics=None, dynamics_kind="mjx", step=make_step(model, tyre_law, n_substeps),

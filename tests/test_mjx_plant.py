@@ -1,0 +1,125 @@
+"""MJX plants: agreement with the models they twin, finite-difference gradients, no NaN.
+
+MJX compilation dominates the run time, so each plant compiles one function (batched value,
+trajectory and gradient of the N-step cost) and every test reads its results.
+"""
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from benchmarks.mjx_vs_analytic import ode_rollout, smooth_inputs
+from transmpc_mjx.cost import rollout_cost
+from transmpc_mjx.plants import get_plant, list_plants
+
+N_STEPS, N_MATCH, N_SAMPLES = 20, 4, 60
+PLANTS = ("vehicle", "diffdrive")
+
+
+def problems(plant, key, match_x0, match_actions):
+    """A batch of MPC problems: ``N_MATCH`` chosen starts and input sequences (for the model
+    comparison), then ``N_SAMPLES`` draws of the training reset distribution with uniform inputs
+    in the box; every row with a training reference of ``N_STEPS`` tokens."""
+    k_ref, k_x, k_u = jax.random.split(key, 3)
+    tables = jax.vmap(lambda k: plant.sample_training_reference(k, N_STEPS + 1))(
+        jax.random.split(k_ref, N_MATCH + N_SAMPLES))
+    sampled = jax.vmap(plant.sample_initial_state)(jax.random.split(k_x, N_SAMPLES), tables[N_MATCH:])
+    uniform = jax.random.uniform(k_u, (N_SAMPLES, N_STEPS, plant.n_u), minval=jnp.asarray(plant.u_low),
+                                 maxval=jnp.asarray(plant.u_high))
+    dtype = jnp.result_type(float)
+    x0 = jnp.concatenate([jnp.asarray(match_x0, dtype), sampled.astype(dtype)])
+    actions = jnp.concatenate([jnp.asarray(match_actions, dtype), uniform.astype(dtype)])
+    return x0, actions, tables[:, 1:].astype(dtype)
+
+
+def cost_and_gradient(plant):
+    """Batched ``((V, xs), dV/d actions)`` of the N-step cost from policy states ``x0``."""
+    def one(x0, actions, reference):
+        return rollout_cost(plant, plant.embed(x0), actions, reference, N_STEPS)
+    return jax.jit(jax.vmap(jax.value_and_grad(one, argnums=1, has_aux=True)))
+
+
+@pytest.fixture(scope="module", params=PLANTS)
+def evaluated(request):
+    """Values, trajectories and gradients of one batch through MJX, the analytic trajectories, and
+    (vehicle) directional central differences.
+
+    The vehicle runs in float64 (``jax.enable_x64``) so its gradient can be checked against
+    central differences; the robot runs in float32, the training precision.
+    """
+    name = request.param
+    analytic = get_plant(name)
+    if name == "vehicle":
+        match_x0 = np.array([[0.0, 0.0, 0.0, 5.0, 0.0, 0.0]] * N_MATCH)
+        match_actions = np.stack([smooth_inputs(seed, 170)[:N_STEPS] for seed in range(N_MATCH)])
+    else:
+        match_x0 = np.array([[0.0, 0.0, 0.2, 0.4, 0.1, 2.0, 0.5, 0.3]] * N_MATCH)
+        match_actions = np.random.default_rng(0).uniform(analytic.u_low, analytic.u_high, (N_MATCH, N_STEPS, 2))
+    with jax.enable_x64(name == "vehicle"):
+        plant = get_plant(name, "mjx")
+        x0, actions, references = problems(analytic, jax.random.PRNGKey(0), match_x0, match_actions)
+        function = cost_and_gradient(plant)
+        (values, states), grads = function(x0, actions, references)
+        analytic_states = jax.vmap(lambda x, a, r: rollout_cost(analytic, x, a, r, N_STEPS)[1])(x0, actions, references)
+        result = {"name": name, "x0": np.asarray(x0), "actions": np.asarray(actions), "values": np.asarray(values),
+                  "states": np.asarray(states), "grads": np.asarray(grads), "analytic": np.asarray(analytic_states)}
+        if name == "vehicle":
+            rng, h, result["directional"] = np.random.default_rng(1), 1e-5, []
+            for _ in range(2):
+                direction = jnp.asarray(rng.normal(size=actions.shape))
+                plus = function(x0, actions + h * direction, references)[0][0]
+                minus = function(x0, actions - h * direction, references)[0][0]
+                result["directional"].append((np.asarray((plus - minus) / (2 * h)),
+                                              np.asarray(jnp.sum(grads * direction, axis=(1, 2)))))
+    return result
+
+
+def test_mjx_plants_are_registered():
+    assert {("vehicle", "mjx"), ("diffdrive", "mjx")} <= set(list_plants())
+
+
+@pytest.mark.parametrize("name", PLANTS)
+def test_embed_observe_round_trip(name):
+    plant = get_plant(name, "mjx")
+    x = plant.sample_initial_state(jax.random.PRNGKey(3), plant.sample_training_reference(jax.random.PRNGKey(4), 30))
+    np.testing.assert_allclose(plant.observe(plant.embed(x)), x, rtol=1e-5, atol=1e-5)
+
+
+def test_no_nan_over_training_distribution(evaluated):
+    """Training resets with random box inputs: costs, trajectories and gradients all finite."""
+    for key in ("values", "states", "grads"):
+        assert np.all(np.isfinite(evaluated[key])), key
+
+
+def test_mjx_matches_models_over_short_horizons(evaluated):
+    """Tolerances, 2 s open loop (20 steps) from 5 m/s / 0.4 m/s:
+
+    vehicle vs the continuous single-track ODE of the same tyre law (RK4, 1 ms): 1 cm and
+    0.03 m/s (MuJoCo's first-order implicit step on the stiff lateral dynamics; measured <= 5 mm
+    and 0.014 m/s); vs Ge's discrete model: 0.25 m and 0.06 m/s (Ge's 0.1 s semi-implicit step
+    and its dropped vy*w term; measured <= 0.14 m and 0.045 m/s).
+    diffdrive vs the kinematic model: 5 cm and 2e-3 m/s (the servos reach v + dv to ~1e-3 per
+    step; the pose follows the arc, not the explicit Euler update).
+    """
+    mjx_states, analytic_states = evaluated["states"][:N_MATCH], evaluated["analytic"][:N_MATCH]
+    position = lambda a, b: np.hypot(a[..., 0] - b[..., 0], a[..., 1] - b[..., 1]).max()
+    speeds = lambda a, b: np.abs(a[..., 3:5] - b[..., 3:5]).max()
+    if evaluated["name"] == "vehicle":
+        ode = np.stack([ode_rollout(x, a) for x, a in zip(evaluated["x0"][:N_MATCH], evaluated["actions"][:N_MATCH])])
+        assert position(mjx_states, ode) < 0.01 and speeds(mjx_states, ode) < 0.03
+        assert position(mjx_states, analytic_states) < 0.25 and speeds(mjx_states, analytic_states) < 0.06
+    else:
+        assert position(mjx_states, analytic_states) < 0.05 and speeds(mjx_states, analytic_states) < 2e-3
+        np.testing.assert_allclose(mjx_states[..., 7], analytic_states[..., 7])
+
+
+def test_vehicle_gradient_matches_central_differences(evaluated):
+    """dV/d actions of the 20-step cost through MJX (float64) against central differences
+    (h = 1e-5) along random directions, for every problem of the batch: relative error < 1e-6
+    (measured ~1e-9)."""
+    if evaluated["name"] != "vehicle":
+        pytest.skip("the float64 gradient check runs on the vehicle")
+    for central, analytic in evaluated["directional"]:
+        np.testing.assert_allclose(analytic, central, rtol=1e-6, atol=1e-6)
