@@ -62,6 +62,22 @@ def test_collision_gradient_matches_finite_differences_and_is_finite_at_contact(
         assert np.all(np.isfinite(at_centre))
 
 
+def test_smooth_variant_approaches_the_hinge_and_is_felt_before_the_circle():
+    pass_distance = diffdrive.R_EGO + 0.3 + diffdrive.R_SAFE
+    x = lambda d: jnp.array([0.0, 0.0, 0.0, 0.4, 0.0, d, 0.0, 0.3])
+    hinge = lambda d: float(diffdrive.collision_cost(x(d), JAX_OPS, smoothing=0.0))
+    smooth = lambda d, beta=0.3: float(diffdrive.collision_cost(x(d), JAX_OPS, smoothing=beta))
+    assert smooth(pass_distance + 0.5) > 0.0 == hinge(pass_distance + 0.5)
+    assert smooth(pass_distance - 0.3, beta=1e-3) == pytest.approx(hinge(pass_distance - 0.3), rel=1e-3)
+    grad = jax.grad(lambda rel: diffdrive.collision_cost(x(0.0).at[5].set(rel), JAX_OPS, smoothing=0.3))(0.0)
+    assert np.isfinite(float(grad))
+    ops = casadi_ops()
+    with jax.enable_x64(True):
+        state = np.array([0.0, 0.0, 0.0, 0.4, 0.0, 1.0, 0.2, 0.3])
+        assert float(diffdrive.collision_cost(jnp.asarray(state), JAX_OPS, 0.3)) == pytest.approx(
+            float(diffdrive.collision_cost(ca.DM(state), ops, 0.3)), rel=1e-12)
+
+
 def test_jax_cost_and_dynamics_equal_casadi_in_float64():
     rng = np.random.default_rng(0)
     ops = casadi_ops()

@@ -51,6 +51,12 @@ U_WEIGHTS = (1.0, 1.0)
 # intrusion D / (1 + w_c), about 1 cm for w_c = 100, a tenth of r_safe.
 COLLISION_WEIGHT = 100.0
 DISTANCE_EPS = 1e-6          # sqrt(d^2 + eps): finite gradient at zero distance (m^2)
+# SPEC §5's smooth variant, off by default: min(l_c, 0) becomes 0.5 (l_c - sqrt(l_c^2 + 4 beta^2)),
+# which matches it deep inside and decays as -beta^2 / l_c outside, so the penalty is felt before
+# the safety circle. On 20 seeded scenarios, IPOPT at N = 20 with beta = 0.3 m and a heading
+# weight of 0.05 had 0 collision runs and 13 returns to the path, against 3 and 1 with SPEC's
+# hinge and the weights above (see the module docstring's known limit).
+COLLISION_SMOOTHING = 0.0    # beta (m); 0 is SPEC's hinge
 
 
 def dynamics(x, u, ops):
@@ -65,9 +71,13 @@ def clearance(x, ops):
     return ops.sqrt(x[5] ** 2 + x[6] ** 2 + DISTANCE_EPS) - (R_EGO + x[7] + R_SAFE)
 
 
-def collision_cost(x, ops):
-    """w_c min(l_c, 0)^2: zero when clear, quadratic in the intrusion into the safety circle."""
-    return COLLISION_WEIGHT * ops.fmin(clearance(x, ops), 0.0) ** 2
+def collision_cost(x, ops, smoothing: float | None = None):
+    """w_c min(l_c, 0)^2: zero when clear, quadratic in the intrusion into the safety circle
+    (with ``smoothing`` beta > 0, the smooth variant of ``COLLISION_SMOOTHING``)."""
+    beta = COLLISION_SMOOTHING if smoothing is None else smoothing
+    l_c = clearance(x, ops)
+    intrusion = ops.fmin(l_c, 0.0) if beta == 0 else 0.5 * (l_c - ops.sqrt(l_c**2 + 4 * beta**2))
+    return COLLISION_WEIGHT * intrusion**2
 
 
 def stage_cost(x_next, r, u, ops):
