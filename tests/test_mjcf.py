@@ -78,3 +78,17 @@ def test_contact_twin_rolls_like_the_model(name, x0, u):
     observed = plant.observe(s)
     assert np.all(np.isfinite(observed))
     assert np.hypot(*(observed[:2] - x[:2])) < 0.1 * np.hypot(*(x[:2] - np.asarray(x0[:2])))
+
+
+def test_contact_twin_runs_in_the_closed_loop_simulator():
+    """``simulate_controller`` drives the twin through its host ``step_fn`` (a speed-holding
+    controller on ``sine``): states stay finite and the car keeps its speed."""
+    from transmpc_mjx.closed_loop import simulate_controller
+    from transmpc_mjx.references import builtin_path
+
+    plant, step_fn = contact_twin("vehicle-contact")
+    table = plant.reference_from_path(builtin_path("sine", 60), 60)
+    hold = lambda x, reference: np.array([[np.clip(reference[0, 3] - x[3], -3, 3), 0.0]])
+    trajectory = simulate_controller(plant, hold, table, horizon=1, n_steps=30, step_fn=step_fn)
+    assert np.all(np.isfinite(trajectory.states))
+    np.testing.assert_allclose(trajectory.states[-1, 3], 5.0, atol=0.2)

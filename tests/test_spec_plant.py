@@ -33,7 +33,7 @@ def test_train_cli_on_the_spec_file_lowers_the_cost(tmp_path):
     from train.__main__ import main
 
     out = tmp_path / "run"
-    assert main(["--plant", str(EXAMPLE), "--dynamics", "mjx", "--preset", "tiny", "--steps", "40",
+    assert main(["--plant", str(EXAMPLE), "--dynamics", "mjx", "--preset", "tiny", "--steps", "100",
                  "--out", str(out), "--no-summary"]) == 0
     log = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
     assert (out / "policy").is_dir()

@@ -71,7 +71,7 @@ def make_diffdrive_mjx(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "diffdrive.xml
         return jnp.stack([px, py, phi, v, w, ox - px, oy - py, r_obs])
 
     def embed(x):
-        s = chassis.state(x[0], x[1], x[2], x[3], 0.0 * x[3], x[4])
+        s = chassis.state(x[0], x[1], x[2], x[3], 0.0, x[4])
         return jnp.concatenate([s, jnp.stack([x[0] + x[5], x[1] + x[6], x[7]]).astype(s.dtype)])
 
     return dataclasses.replace(
