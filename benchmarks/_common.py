@@ -33,6 +33,21 @@ def parser(name: str, description: str) -> argparse.ArgumentParser:
     return p
 
 
+def cpu_model() -> str:
+    """The CPU's model name from /proc/cpuinfo (Linux), else what ``platform`` knows."""
+    cpuinfo = Path("/proc/cpuinfo")
+    lines = cpuinfo.read_text().splitlines() if cpuinfo.is_file() else []
+    names = [line.split(":", 1)[1].strip() for line in lines if line.startswith("model name")]
+    return names[0] if names else platform.processor() or platform.machine()
+
+
+def parse(p: argparse.ArgumentParser, quick: dict) -> argparse.Namespace:
+    """Parse the command line; with --quick, ``quick`` replaces the defaults (explicit flags still win)."""
+    if p.parse_args().quick:
+        p.set_defaults(**quick)
+    return p.parse_args()
+
+
 def environment() -> dict:
     """Hardware, software and command of this run (recorded with every result)."""
     try:
@@ -44,7 +59,7 @@ def environment() -> dict:
     return {"date_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
             "command": " ".join([Path(sys.executable).name, *sys.argv]), "jax_version": jax.__version__,
             "backend": jax.default_backend(), "device_kind": device.device_kind, "n_devices": jax.device_count(),
-            "cpu": platform.processor() or platform.machine(), "cpu_count": os.cpu_count(), "git_commit": commit}
+            "cpu": cpu_model(), "cpu_count": os.cpu_count(), "git_commit": commit}
 
 
 def write_json(path: Path, args: argparse.Namespace, results) -> None:
@@ -108,12 +123,13 @@ def copy_bandwidth(n_bytes: int, repeats: int) -> float:
     return 2.0 * x.nbytes / seconds
 
 
-def cost_analysis(jitted, *args) -> dict:
-    """XLA's FLOPs and bytes accessed of ``jitted`` compiled for ``args``."""
-    analysis = jitted.lower(*args).compile().cost_analysis()
+def compile_with_cost(jitted, *args):
+    """``jitted`` compiled for ``args`` (call it with the same args) and XLA's FLOPs and bytes accessed."""
+    compiled = jitted.lower(*args).compile()
+    analysis = compiled.cost_analysis()
     if isinstance(analysis, (list, tuple)):  # older jax returns one dict per device
         analysis = analysis[0]
-    return {"flops": float(analysis.get("flops", 0.0)), "bytes": float(analysis.get("bytes accessed", 0.0))}
+    return compiled, {"flops": float(analysis.get("flops", 0.0)), "bytes": float(analysis.get("bytes accessed", 0.0))}
 
 
 # ---------------------------------------------------------------------- the policy

@@ -45,8 +45,8 @@ def measure(policy, fn, params, batch: int, repeats: int) -> dict:
     for seed in (0, 1):
         states, references = c.random_problems(policy.plant, policy.n_max, batch, seed)
         sets.append((params, states, references, jnp.full(batch, policy.n_max, jnp.int32)))
-    cost = c.cost_analysis(fn, *sets[0])
-    timing = c.median_time(fn, sets, repeats)
+    compiled, cost = c.compile_with_cost(fn, *sets[0])
+    timing = c.median_time(compiled, sets, repeats)
     return {"seconds": timing["median_s"], "seq_per_s": batch / timing["median_s"], "flops": cost["flops"],
             "flop_rate": cost["flops"] / timing["median_s"]}
 
@@ -57,9 +57,8 @@ def main() -> None:
     p.add_argument("--max-batch", type=int, default=10 ** 6)
     p.add_argument("--matmul-n", type=int, default=8192, help="size of the bf16 matmul ceiling measurement")
     p.add_argument("--repeats", type=int, default=20)
-    args = p.parse_args()
-    if args.quick:
-        args.preset, args.max_batch, args.matmul_n, args.repeats = "default", 1000, 256, 3
+    p.add_argument("--accuracy-count", type=int, default=4096, help="fresh problems of the bf16 accuracy check")
+    args = c.parse(p, {"preset": "default", "max_batch": 1000, "matmul_n": 256, "repeats": 3, "accuracy_count": 256})
     _, policy, params = c.build_policy(args.preset)
     params_bf16 = jax.tree.map(lambda a: a.astype(jnp.bfloat16), params)
     ceiling = c.matmul_rate(jnp.bfloat16, args.matmul_n, args.repeats)
@@ -80,7 +79,7 @@ def main() -> None:
             rows.append(row)
             print(row, flush=True)
             batch *= 10
-    acc = accuracy(policy, params, params_bf16, count=4096 if not args.quick else 256)
+    acc = accuracy(policy, params, params_bf16, args.accuracy_count)
     c.print_table(rows, ["dtype", "batch", "seconds", "seq_per_s", "flops", "hand_flops", "of_bf16_ceiling",
                          "skipped"])
     for name, a in acc.items():

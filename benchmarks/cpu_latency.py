@@ -95,9 +95,7 @@ def main() -> None:
     p.add_argument("--no-ipopt", action="store_true", help="skip IPOPT")
     p.add_argument("--sweep", default="32x1,64x1,64x2,128x2,128x3,256x3",
                    help="d_embed x n_layers sizes for the latency/size sweep ('' for none)")
-    args = p.parse_args()
-    if args.quick:
-        args.preset, args.repeats, args.ipopt_repeats, args.sweep = "tiny", 20, 3, "16x1,32x1"
+    args = c.parse(p, {"preset": "tiny", "repeats": 20, "ipopt_repeats": 3, "sweep": "16x1,32x1"})
     from transmpc_mjx import Controller, load_controller
     from transmpc_mjx.export import export_policy, load_exported
 

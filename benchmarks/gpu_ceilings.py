@@ -35,9 +35,7 @@ def main() -> None:
     p.add_argument("--copy-mib", type=int, default=2048, help="copy test size in MiB")
     p.add_argument("--infer-batch", type=int, default=65536, help="sequences in the batched inference")
     p.add_argument("--repeats", type=int, default=30)
-    args = p.parse_args()
-    if args.quick:
-        args.preset, args.matmul_n, args.copy_mib, args.infer_batch, args.repeats = "tiny", 256, 16, 256, 5
+    args = c.parse(p, {"preset": "tiny", "matmul_n": 256, "copy_mib": 16, "infer_batch": 256, "repeats": 5})
 
     ceilings = {"bf16_matmul_flops": c.matmul_rate(jnp.bfloat16, args.matmul_n, args.repeats),
                 "f32_matmul_flops": c.matmul_rate(jnp.float32, args.matmul_n, args.repeats),
@@ -47,8 +45,8 @@ def main() -> None:
     print("ceilings: " + ", ".join(f"{k} {v:.4g}" for k, v in ceilings.items()))
     rows = []
     for name, fn, fn_args, hand_flops, batch in workloads(args.preset, args.infer_batch):
-        cost = c.cost_analysis(fn, *fn_args)
-        timing = c.median_time(fn, [fn_args], args.repeats)
+        compiled, cost = c.compile_with_cost(fn, *fn_args)
+        timing = c.median_time(compiled, [fn_args], args.repeats)
         floor_flops = cost["flops"] / ceilings["f32_matmul_flops"]
         floor_bytes = cost["bytes"] / ceilings["copy_bytes_per_s"]
         floor = max(floor_flops, floor_bytes)

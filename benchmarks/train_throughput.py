@@ -58,9 +58,7 @@ def main() -> None:
     p.add_argument("--chunks", type=int, default=3, help="timed chunks after the warm-up chunk")
     p.add_argument("--repeats", type=int, default=20, help="repeats of each phase timed apart")
     p.add_argument("--profile", help="write a jax.profiler trace of one chunk to this folder")
-    args = p.parse_args()
-    if args.quick:
-        args.preset, args.chunks, args.repeats = "tiny", 2, 3
+    args = c.parse(p, {"preset": "tiny", "chunks": 2, "repeats": 3})
     from transmpc_mjx.training import build, preset_config
 
     overrides = {"chunk": args.chunk, "checkpoint_every": args.chunk}
