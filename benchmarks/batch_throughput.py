@@ -8,6 +8,8 @@ precision (on a GPU the default float32 matmul may use TF32).
 """
 from __future__ import annotations
 
+from pathlib import Path
+
 import _common as c
 import jax
 import jax.numpy as jnp
@@ -53,13 +55,20 @@ def measure(policy, fn, params, batch: int, repeats: int) -> dict:
 
 def main() -> None:
     p = c.parser("batch_throughput", __doc__.splitlines()[0])
-    p.add_argument("--preset", default="paper", help="model sizes of this preset (random parameters)")
+    p.add_argument("--run-dir", type=Path, help="trained run folder (default: random parameters of --preset)")
+    p.add_argument("--preset", default="paper", help="model sizes when no --run-dir is given")
     p.add_argument("--max-batch", type=int, default=10 ** 6)
     p.add_argument("--matmul-n", type=int, default=8192, help="size of the bf16 matmul ceiling measurement")
     p.add_argument("--repeats", type=int, default=20)
     p.add_argument("--accuracy-count", type=int, default=4096, help="fresh problems of the bf16 accuracy check")
     args = c.parse(p, {"preset": "default", "max_batch": 1000, "matmul_n": 256, "repeats": 3, "accuracy_count": 256})
-    _, policy, params = c.build_policy(args.preset)
+    if args.run_dir:
+        from transmpc_mjx import load_controller
+
+        controller = load_controller(args.run_dir)
+        policy, params = controller.policy, controller.params
+    else:
+        _, policy, params = c.build_policy(args.preset)
     params_bf16 = jax.tree.map(lambda a: a.astype(jnp.bfloat16), params)
     ceiling = c.matmul_rate(jnp.bfloat16, args.matmul_n, args.repeats)
     hand = c.policy_flops(policy)
