@@ -34,20 +34,24 @@ def problems(plant, key, match_x0, match_actions):
     return x0, actions, tables[:, 1:].astype(dtype)
 
 
-def cost_and_gradient(plant):
-    """Batched ``((V, xs), dV/d actions)`` of the N-step cost from policy states ``x0``."""
+def cost_and_gradient(plant, gradient: bool):
+    """Batched ``((V, xs), dV/d actions)`` of the N-step cost from policy states ``x0`` (the
+    gradient is None unless asked for: compiling it takes about four times as long)."""
     def one(x0, actions, reference):
         return rollout_cost(plant, plant.embed(x0), actions, reference, N_STEPS)
-    return jax.jit(jax.vmap(jax.value_and_grad(one, argnums=1, has_aux=True)))
+    if gradient:
+        return jax.jit(jax.vmap(jax.value_and_grad(one, argnums=1, has_aux=True)))
+    return jax.jit(jax.vmap(lambda *args: (one(*args), None)))
 
 
 @pytest.fixture(scope="module", params=PLANTS)
 def evaluated(request):
-    """Values, trajectories and gradients of one batch through MJX, the analytic trajectories, and
-    (vehicle) directional central differences.
+    """Values and trajectories of one batch through MJX, the analytic trajectories, and for the
+    vehicle the gradients with directional central differences.
 
     The vehicle runs in float64 (``jax.enable_x64``) so its gradient can be checked against
-    central differences; the robot runs in float32, the training precision.
+    central differences; the robot runs forward only in float32, the training precision (the
+    spec-plant training test back-propagates through MJX in float32).
     """
     name = request.param
     analytic = get_plant(name)
@@ -60,11 +64,13 @@ def evaluated(request):
     with jax.enable_x64(name == "vehicle"):
         plant = get_plant(name, "mjx")
         x0, actions, references = problems(analytic, jax.random.PRNGKey(0), match_x0, match_actions)
-        function = cost_and_gradient(plant)
+        function = cost_and_gradient(plant, gradient=name == "vehicle")
         (values, states), grads = function(x0, actions, references)
         analytic_states = jax.vmap(lambda x, a, r: rollout_cost(analytic, x, a, r, N_STEPS)[1])(x0, actions, references)
         result = {"name": name, "x0": np.asarray(x0), "actions": np.asarray(actions), "values": np.asarray(values),
-                  "states": np.asarray(states), "grads": np.asarray(grads), "analytic": np.asarray(analytic_states)}
+                  "states": np.asarray(states), "analytic": np.asarray(analytic_states)}
+        if grads is not None:
+            result["grads"] = np.asarray(grads)
         if name == "vehicle":
             rng, h, result["directional"] = np.random.default_rng(1), 1e-5, []
             for _ in range(2):
@@ -88,9 +94,9 @@ def test_embed_observe_round_trip(name):
 
 
 def test_no_nan_over_training_distribution(evaluated):
-    """Training resets with random box inputs: costs, trajectories and gradients all finite."""
+    """Training resets with random box inputs: costs, trajectories (and gradients) all finite."""
     for key in ("values", "states", "grads"):
-        assert np.all(np.isfinite(evaluated[key])), key
+        assert np.all(np.isfinite(evaluated.get(key, 0.0))), key
 
 
 def test_mjx_matches_models_over_short_horizons(evaluated):

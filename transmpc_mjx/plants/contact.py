@@ -87,6 +87,8 @@ class FreeChassis:
         self.wheels = {int(model.nq + model.jnt_dofadr[model.joint(n).id]): y for n, y in wheels.items()}
 
     def pose_velocity(self, s):
+        """(px, py, phi, vx, vy, w): yaw from the quaternion, planar speeds in the yaw frame, and
+        the chassis' angular rate about its own z axis (roll and pitch stay below a degree)."""
         qw, qx, qy, qz = s[self.qpos + 3: self.qpos + 7]
         phi = np.arctan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy**2 + qz**2))
         vxw, vyw = s[self.model.nq + self.qvel], s[self.model.nq + self.qvel + 1]
@@ -94,6 +96,7 @@ class FreeChassis:
         return s[self.qpos], s[self.qpos + 1], phi, c * vxw + sn * vyw, -sn * vxw + c * vyw, s[self.model.nq + self.qvel + 5]
 
     def state(self, px, py, phi, vx, vy, w, wheel_radius):
+        """A level chassis at rest height with this planar motion, its wheels rolling without slip."""
         s = np.zeros(self.size)
         s[: self.model.nq] = self.model.qpos0
         s[self.qpos: self.qpos + 7] = [px, py, self.height, np.cos(phi / 2), 0.0, 0.0, np.sin(phi / 2)]
