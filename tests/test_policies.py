@@ -17,7 +17,7 @@ from transmpc_mjx.policies.bidirectional import reverse_valid
 from transmpc_mjx.training import build, preset_config, train
 
 N_MAX = 8
-SIZES = {"d_embed": 16, "n_heads": 2, "d_ff": 16, "n_layers": 1}
+SIZES = {"d_embed": 16, "n_heads": 2, "d_ff": 16, "n_layers": 1, "mamba_layers": 1, "ttt_layers": 1}  # shared by name; each reads its keys
 MLP_HORIZON = 5  # the one N the fixed-horizon MLP serves in these tests
 PAPER_SIZES = {"d_embed": 256, "n_heads": 4, "d_ff": 256, "n_layers": 3}
 PAPER_N_MAX = 20
@@ -38,7 +38,7 @@ def plant():
 @pytest.fixture(scope="module", params=list_policies())
 def built(request, plant):
     policy = make_policy(request.param, plant, N_MAX, **sizes_for(request.param))
-    return policy, policy.init(jax.random.PRNGKey(0))
+    return policy, jax.jit(policy.init)(jax.random.PRNGKey(0))
 
 
 def horizons_of(policy):
@@ -63,7 +63,8 @@ def test_shape_and_bounds(built, plant):
     policy, params = built
     states, references = sample_inputs(jax.random.PRNGKey(1), plant, 16)
     references = references * 50.0  # far outside the training range: outputs must still be in the box
-    actions = jax.vmap(policy.apply, in_axes=(None, 0, 0, None))(params, states, references, horizons_of(policy)[-1])
+    apply = jax.jit(jax.vmap(policy.apply, in_axes=(None, 0, 0, None)))
+    actions = apply(params, states, references, horizons_of(policy)[-1])
     assert actions.shape == (16, N_MAX, plant.n_u)
     assert np.all(np.isfinite(actions))
     assert np.all(actions >= np.asarray(plant.u_low)) and np.all(actions <= np.asarray(plant.u_high))
@@ -87,35 +88,27 @@ def test_padding_invariance(built, plant):
         np.testing.assert_allclose(apply(params, x, garbage, n)[:n], base, rtol=1e-5, atol=1e-6)
         np.testing.assert_allclose(apply(params, x, nan, n)[:n], base, rtol=1e-5, atol=1e-6)
         unpadded = make_policy(policy.name, plant, n, **sizes_for(policy.name))
-        if jax.tree.map(jnp.shape, unpadded.init(jax.random.PRNGKey(0))) == jax.tree.map(jnp.shape, params):
-            np.testing.assert_allclose(unpadded.apply(params, x, reference[:n], n), base, rtol=1e-5, atol=1e-6)
+        if jax.tree.map(jnp.shape, jax.eval_shape(unpadded.init, jax.random.PRNGKey(0))) == jax.tree.map(jnp.shape, params):
+            np.testing.assert_allclose(jax.jit(unpadded.apply)(params, x, reference[:n], n), base, rtol=1e-5, atol=1e-6)
 
 
-def test_gradients_are_finite(built, plant):
-    """Rollout-cost gradients with mixed horizons; policy gradients with NaN padding."""
+def test_gradients_ignore_nan_padding(built, plant):
+    """Parameter gradients stay finite and non-zero when the padding holds NaN (finite
+    rollout-cost gradients are checked at every step of the learning test)."""
     policy, params = built
-    states, references = sample_inputs(jax.random.PRNGKey(3), plant, 6)
-    horizons = jnp.resize(jnp.array(horizons_of(policy)), 6)
-
-    def cost(p):
-        def one(s, reference, n):
-            actions = policy.apply(p, plant.observe(s), reference, n)
-            return rollout_cost(plant, s, actions, reference, n)[0]
-        return jnp.mean(jax.vmap(one)(states, references, horizons))
-
-    def first_rows(p):
-        nan = jnp.where(jnp.arange(N_MAX)[:, None] < horizons[0], references[0], jnp.nan)
-        return jnp.sum(policy.apply(p, plant.observe(states[0]), nan, horizons[0])[:horizons[0]])
-
-    for grads in (jax.grad(cost)(params), jax.grad(first_rows)(params)):
-        leaves = jax.tree.leaves(grads)
-        assert all(np.all(np.isfinite(g)) for g in leaves)
-        assert sum(float(jnp.sum(jnp.abs(g))) for g in leaves) > 0.0
+    states, references = sample_inputs(jax.random.PRNGKey(3), plant, 1)
+    n = horizons_of(policy)[-1]
+    nan = jnp.where(jnp.arange(N_MAX)[:, None] < n, references[0], jnp.nan)
+    grads = jax.jit(jax.grad(lambda p: jnp.sum(policy.apply(p, plant.observe(states[0]), nan, n)[:n])))(params)
+    leaves = jax.tree.leaves(grads)
+    assert all(np.all(np.isfinite(g)) for g in leaves)
+    assert sum(float(jnp.sum(jnp.abs(g))) for g in leaves) > 0.0
 
 
 @pytest.mark.parametrize("name", list_policies())
 def test_learns_on_tiny_problem(name):
-    """Training lowers the held-out cost well below the box-centre (zero) action's.
+    """Training lowers the held-out cost well below the box-centre (zero) action's, and every
+    step's rollout-cost gradient is finite (the trainer counts the steps it had to skip).
 
     No input-independent action sequence beats the box centre by more than 0.1% on this set
     (checked by optimising one shared sequence), so a policy that ignores its inputs fails.
@@ -124,9 +117,11 @@ def test_learns_on_tiny_problem(name):
                                            checkpoint_every=80)
     result = train(config)
     evaluation = [m["eval_cost_per_step"] for m in result.metrics]
-    print(f"{name}: held-out cost per step {evaluation}, box centre {centre_action_cost(config):.3f}")
+    centre = centre_action_cost(config)
+    print(f"{name}: held-out cost per step {evaluation}, box centre {centre:.3f}")
     assert np.all(np.isfinite(evaluation))
-    assert evaluation[-1] < 0.9 * centre_action_cost(config)
+    assert sum(m.get("skipped", 0.0) for m in result.metrics) == 0
+    assert evaluation[-1] < 0.9 * centre
 
 
 def centre_action_cost(config):
