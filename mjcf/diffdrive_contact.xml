@@ -66,7 +66,7 @@
   </worldbody>
 
   <actuator>
-    <general name="wheel_left" joint="spin_left" input="vel" biastype="affine" gainprm="20" biasprm="0 0 -20"/>
-    <general name="wheel_right" joint="spin_right" input="vel" biastype="affine" gainprm="20" biasprm="0 0 -20"/>
+    <general name="wheel_left" joint="spin_left" input="vel" biastype="affine" gainprm="200" biasprm="0 0 -200"/>
+    <general name="wheel_right" joint="spin_right" input="vel" biastype="affine" gainprm="200" biasprm="0 0 -200"/>
   </actuator>
 </mujoco>

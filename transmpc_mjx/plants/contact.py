@@ -26,6 +26,7 @@ from transmpc_mjx.plants.mjx_plant import MJCF_DIR
 TIMESTEP = 0.002            # s: contact dynamics need a finer step than the MJX training model
 TYRE_FRICTION = (1.0, 0.005, 0.0001)
 STEER_KP, STEER_KV = 20000.0, 250.0   # N m / rad, N m s / rad: turns the wheels against tyre scrub
+WHEEL_KV = 200.0  # N m s / rad: robot wheel servos stiff enough to turn against tyre scrub
 TWINS = ("vehicle-contact", "diffdrive-contact")
 
 
@@ -70,7 +71,7 @@ def diffdrive_contact_spec() -> mujoco.MjSpec:
     for side in ("left", "right"):
         spec.body(f"wheel_{side}").add_joint(name=f"spin_{side}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 1, 0])
         actuator = spec.add_actuator(name=f"wheel_{side}", target=f"spin_{side}", trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        actuator.set_to_velocity(kv=20.0)
+        actuator.set_to_velocity(kv=WHEEL_KV)
     return spec
 
 
