@@ -37,8 +37,13 @@ def plant():
 
 @pytest.fixture(scope="module", params=list_policies())
 def built(request, plant):
+    """A policy and its initial parameters plus noise: zero-initialised biases would make the
+    padding tokens exactly zero, and a leak of them into real rows invisible."""
     policy = make_policy(request.param, plant, N_MAX, **sizes_for(request.param))
-    return policy, jax.jit(policy.init)(jax.random.PRNGKey(0))
+    params = jax.jit(policy.init)(jax.random.PRNGKey(0))
+    leaves, tree = jax.tree.flatten(params)
+    keys = jax.random.split(jax.random.PRNGKey(1), len(leaves))
+    return policy, jax.tree.unflatten(tree, [p + 0.1 * jax.random.normal(k, p.shape) for p, k in zip(leaves, keys)])
 
 
 def horizons_of(policy):
