@@ -29,6 +29,8 @@ def parse_args(argv=None) -> argparse.Namespace:
                         help="override any config value, e.g. --set batch_size=512 --set 'model={\"d_embed\":128}'")
     parser.add_argument("--out", type=Path, help="run folder (default runs/<plant>-<policy>-<preset>)")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    parser.add_argument("--time-limit", type=float, metavar="SECONDS",
+                        help="stop (checkpointed, resumable) after the chunk that ends past this time")
     parser.add_argument("--no-summary", action="store_true", help="skip the closed-loop summary at the end")
     return parser.parse_args(argv)
 
@@ -78,11 +80,14 @@ def main(argv=None) -> int:
                 bar.set_postfix(cost=f"{record['loss']:.4g}", eval_cost_per_step=f"{record['eval_cost_per_step']:.4g}",
                                 skipped=int(record["skipped"]))
                 bar.refresh()
-            result = train(config, out, resume=args.resume, callback=progress)
+            result = train(config, out, resume=args.resume, callback=progress, time_limit=args.time_limit)
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     print(f"checkpoint: {out}  (load with transmpc_mjx.load_controller({str(out)!r}))")
+    if result.metrics and result.metrics[-1].get("stopped_early"):
+        print(f"stopped early by --time-limit at iteration {result.metrics[-1]['step']} of {config.steps}; "
+              f"--resume continues it")
     if len(result.metrics) > 1:
         first, last = result.metrics[0], result.metrics[-1]
         print(f"held-out cost per step: {first['eval_cost_per_step']:.4f} -> {last['eval_cost_per_step']:.4f}; "

@@ -49,12 +49,18 @@ def _register_builtin() -> None:
     if _BUILTIN_DONE:
         return
     _BUILTIN_DONE = True
-    from transmpc_mjx.plants import diffdrive, mjx_robots, vehicle
+    from transmpc_mjx.plants import diffdrive, vehicle
+
+    def mjx_factory(name):
+        def make():  # imported on first use: loading MuJoCo MJX is slow and chatty
+            from transmpc_mjx.plants import mjx_robots
+            return getattr(mjx_robots, f"make_{name}_mjx")()
+        return make
 
     register_plant("vehicle", "analytic", vehicle.make_vehicle)
     register_plant("diffdrive", "analytic", diffdrive.make_diffdrive)
-    register_plant("vehicle", "mjx", mjx_robots.make_vehicle_mjx)
-    register_plant("diffdrive", "mjx", mjx_robots.make_diffdrive_mjx)
+    register_plant("vehicle", "mjx", mjx_factory("vehicle"))
+    register_plant("diffdrive", "mjx", mjx_factory("diffdrive"))
 
 
 __all__ = ["Plant", "get_plant", "list_plants", "register_plant"]

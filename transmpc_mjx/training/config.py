@@ -6,6 +6,9 @@ import json
 from dataclasses import dataclass, field
 
 
+OBJECTIVES = ("mean_cost", "mean_log_cost")
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """Every value that affects a training result (recorded beside each checkpoint).
@@ -26,6 +29,14 @@ class TrainConfig:
       chunk: iterations compiled into one device call (the host logs and saves between chunks).
       checkpoint_every: iterations between checkpoints (a multiple of ``chunk``).
       seed: everything random derives from it.
+      reset_cost: an environment whose stage cost exceeds this is reset (it has lost the
+        reference; for the vehicle 5.0 is about 4 m of lateral error).
+      objective: "mean_cost" minimises the batch mean of V (the paper); "mean_log_cost" the mean of
+        log V, which has the same minimiser for each state but weighs states by relative rather
+        than absolute suboptimality, so near-reference states (tiny V) are not drowned out by
+        large recoveries.
+      devices: accelerators the environments and minibatch are sharded over (0: all visible);
+        changes results only by floating-point reduction order.
     """
 
     plant: str = "vehicle"
@@ -45,6 +56,9 @@ class TrainConfig:
     chunk: int = 200
     checkpoint_every: int = 1000
     seed: int = 0
+    reset_cost: float = 5.0
+    objective: str = "mean_cost"
+    devices: int = 0
 
     def __post_init__(self):
         problems = []
@@ -58,6 +72,10 @@ class TrainConfig:
             problems.append(f"steps ({self.steps}) must be a multiple of chunk ({self.chunk})")
         if self.buffer_size < self.n_envs:
             problems.append(f"buffer_size ({self.buffer_size}) must hold at least one step of n_envs ({self.n_envs})")
+        if self.objective not in OBJECTIVES:
+            problems.append(f"objective must be one of {OBJECTIVES}, got {self.objective!r}")
+        if self.devices < 0:
+            problems.append(f"devices must be >= 0 (0: all visible), got {self.devices}")
         if not self.learning_rate > 0:
             problems.append("learning_rate must be positive")
         if problems:

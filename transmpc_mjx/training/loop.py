@@ -1,10 +1,16 @@
 """Algorithm 1 of the paper as one compiled function per chunk of iterations.
 
 Each iteration: every environment applies the first action of the current policy and its new
-state (with its reference window) enters the replay buffer, environments reset every M steps or
-when they leave the model's validity; then one Adam step on the mean N-step cost V of a minibatch
+state (with its reference window) enters the replay buffer, environments reset every M steps, when
+they leave the model's validity, or when they have lost the reference (stage cost above
+``reset_cost``: a car 50 m off its path teaches nothing about tracking, and its huge V would
+dominate the mean cost); then one Adam step on the mean N-step cost V of a minibatch
 of buffered states, each with its own horizon N ~ U[1, N_max]. ``lax.scan`` runs ``chunk``
 iterations per device call, so the host only logs and checkpoints.
+
+Data parallelism: the environments and the minibatch are sharded over ``config.devices``
+accelerators (0: all visible) along one mesh axis, the parameters, optimiser state and buffer are
+replicated, and XLA inserts the gradient all-reduce; on one device this is the plain program.
 """
 from __future__ import annotations
 
@@ -12,8 +18,10 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 import optax
 from flax import struct
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from transmpc_mjx.cost import rollout_cost
 from transmpc_mjx.plants import Plant
@@ -57,6 +65,18 @@ def sample_horizons(key, shape, policy: Policy):
     return jax.random.randint(key, shape, 1, policy.n_max + 1)
 
 
+def data_mesh(config: TrainConfig) -> Mesh:
+    """A one-axis ("data") mesh over the devices the config asks for."""
+    available = jax.devices()
+    count = config.devices or len(available)
+    if count > len(available):
+        raise ValueError(f"config asks for {count} devices but only {len(available)} are visible")
+    for name in ("n_envs", "batch_size"):
+        if getattr(config, name) % count:
+            raise ValueError(f"{name} ({getattr(config, name)}) must be divisible by the {count} devices")
+    return Mesh(np.array(available[:count]), ("data",))
+
+
 class Trainer:
     """Builds the pure functions of a training run: ``init(key)`` and ``run_chunk(state)``."""
 
@@ -64,6 +84,9 @@ class Trainer:
         self.config, self.plant, self.policy = config, plant, policy
         self.optimizer = make_optimizer(config)
         self.table_len = config.episode_len + config.n_max + 1
+        self.mesh = data_mesh(config)
+        self.replicated = NamedSharding(self.mesh, PartitionSpec())
+        self.sharded = NamedSharding(self.mesh, PartitionSpec("data"))
         self.evaluation_set = jax.jit(self._evaluation_set)(jax.random.fold_in(jax.random.PRNGKey(config.seed), 1))
         self.run_chunk = jax.jit(self._run_chunk, donate_argnums=0)
 
@@ -90,12 +113,15 @@ class Trainer:
         actions = self._act(params, envs)
         stepped = Environments(states=jax.vmap(self.plant.step)(envs.states, actions), tables=envs.tables,
                                t=envs.t + 1, horizons=envs.horizons)
-        valid = jax.vmap(lambda s: self.plant.check_state(self.plant.observe(s)))(stepped.states)
-        done = (~valid) | (stepped.t >= self.config.episode_len)
+        observed = jax.vmap(self.plant.observe)(stepped.states)
+        valid = jax.vmap(self.plant.check_state)(observed)
+        rows = jax.vmap(lambda table, t: table[t])(stepped.tables, stepped.t)
+        lost = jax.vmap(self.plant.jax_cost)(observed, rows, actions) > self.config.reset_cost
+        done = (~valid) | lost | (stepped.t >= self.config.episode_len)
         fresh = self._reset(key, envs.t.shape[0])
         envs = jax.tree.map(lambda a, b: jnp.where(done.reshape(done.shape + (1,) * (a.ndim - 1)), a, b),
                             fresh, stepped)
-        return envs, jnp.mean(~valid)
+        return envs, {"invalid_env_fraction": jnp.mean(~valid), "lost_env_fraction": jnp.mean(lost & valid)}
 
     # ----------------------------------------------------------------- learning
     def loss(self, params, states, references, horizons):
@@ -103,18 +129,21 @@ class Trainer:
             actions = self.policy.apply(params, self.plant.observe(s), reference, horizon)
             return rollout_cost(self.plant, s, actions, reference, horizon)[0]
         values = jax.vmap(cost)(states, references, horizons)
+        if self.config.objective == "mean_log_cost":
+            return jnp.log(values + 1e-6).mean(), values
         return values.mean(), values
 
     def _learn_phase(self, params, opt_state, buffer: ReplayBuffer, key):
         k_batch, k_h = jax.random.split(key)
         states, references = buffer.sample(k_batch, self.config.batch_size)
         horizons = sample_horizons(k_h, (self.config.batch_size,), self.policy)
+        states, references, horizons = jax.lax.with_sharding_constraint((states, references, horizons), self.sharded)
         (loss, values), grads = jax.value_and_grad(self.loss, has_aux=True)(params, states, references, horizons)
         updates, new_opt_state = self.optimizer.update(grads, opt_state, params)
         new_params = optax.apply_updates(params, updates)
         finite = jnp.isfinite(loss) & jnp.all(jnp.array([jnp.all(jnp.isfinite(g)) for g in jax.tree.leaves(grads)]))
         keep = lambda new, old: jax.tree.map(lambda a, b: jnp.where(finite, a, b), new, old)
-        metrics = {"loss": loss, "cost_per_step": jnp.mean(values / horizons),
+        metrics = {"loss": values.mean(), "objective": loss, "cost_per_step": jnp.mean(values / horizons),
                    "grad_norm": optax.global_norm(grads), "skipped": 1.0 - finite}
         return keep(new_params, params), keep(new_opt_state, opt_state), metrics
 
@@ -140,15 +169,22 @@ class Trainer:
         buffer = ReplayBuffer.empty(self.config.buffer_size, n_s, self.config.n_max, self.plant.n_ref)
         seed_envs = self._reset(k_fill, min(self.config.buffer_size, 8 * self.config.batch_size))
         buffer = buffer.add(seed_envs.states, self._windows(seed_envs))
-        return TrainState(params=params, opt_state=self.optimizer.init(params), envs=envs, buffer=buffer,
-                          key=k_run, step=jnp.zeros((), jnp.int32))
+        state = TrainState(params=params, opt_state=self.optimizer.init(params), envs=envs, buffer=buffer,
+                           key=k_run, step=jnp.zeros((), jnp.int32))
+        return jax.device_put(state, self.shardings(state))
+
+    def shardings(self, state: TrainState) -> TrainState:
+        """Where each part of the training state lives: environments split, the rest replicated."""
+        placement = jax.tree.map(lambda _: self.replicated, state)
+        return placement.replace(envs=jax.tree.map(lambda _: self.sharded, state.envs))
 
     def _iteration(self, state: TrainState, _):
         key, k_reset, k_learn = jax.random.split(state.key, 3)
-        envs, invalid = self._sample_phase(state.params, state.envs, k_reset)
+        envs, env_metrics = self._sample_phase(state.params, state.envs, k_reset)
+        envs = jax.lax.with_sharding_constraint(envs, self.sharded)
         buffer = state.buffer.add(envs.states, self._windows(envs))
         params, opt_state, metrics = self._learn_phase(state.params, state.opt_state, buffer, k_learn)
-        metrics["invalid_env_fraction"] = invalid
+        metrics.update(env_metrics)
         return TrainState(params=params, opt_state=opt_state, envs=envs, buffer=buffer, key=key,
                           step=state.step + 1), metrics
 

@@ -33,7 +33,8 @@ def build(config: TrainConfig) -> tuple[Policy, Trainer]:
 
 
 def train(config: TrainConfig, run_dir: str | Path | None = None, resume: bool = False,
-          callback: Callable[[dict], None] | None = None, stop_after: int | None = None) -> TrainResult:
+          callback: Callable[[dict], None] | None = None, stop_after: int | None = None,
+          time_limit: float | None = None) -> TrainResult:
     """Train a policy; checkpoint into ``run_dir`` every ``config.checkpoint_every`` iterations.
 
     Args:
@@ -42,6 +43,9 @@ def train(config: TrainConfig, run_dir: str | Path | None = None, resume: bool =
       resume: continue from the last checkpoint in ``run_dir`` (its config must equal ``config``).
       callback: called with each chunk's metrics (the CLI draws its progress bar from it).
       stop_after: stop after this many iterations in total (simulates an interrupted run).
+      time_limit: stop after the first chunk that ends past this many seconds; the state is
+        checkpointed (``--resume`` continues it) and the policy written, and the log's last line
+        says ``stopped_early`` (the learning-rate schedule was not finished).
     Returns:
       the policy, its final parameters, per-chunk metrics and the final training state.
     """
@@ -69,12 +73,14 @@ def train(config: TrainConfig, run_dir: str | Path | None = None, resume: bool =
             state = restored
             checkpoint.truncate_log(run_dir, int(state.step))
     metrics: list[dict] = []
+    out_of_time = False
     if int(state.step) == 0:
         initial = {"step": 0, "eval_cost_per_step": float(jax.jit(trainer.evaluation_cost)(state.params))}
         metrics.append(initial)
         if run_dir is not None:
             checkpoint.append_log(run_dir, initial)
     total = config.steps if stop_after is None else min(stop_after, config.steps)
+    run_started = time.perf_counter()
     while int(state.step) < total:
         started = time.perf_counter()
         state, summary = trainer.run_chunk(state)
@@ -82,13 +88,18 @@ def train(config: TrainConfig, run_dir: str | Path | None = None, resume: bool =
         record.update(step=int(state.step), seconds=time.perf_counter() - started,
                       parameters=count_parameters(state.params))
         metrics.append(record)
+        out_of_time = time_limit is not None and time.perf_counter() - run_started > time_limit
+        if out_of_time and record["step"] < config.steps:
+            record["stopped_early"] = True
         if run_dir is not None:
             checkpoint.append_log(run_dir, record)
-            if record["step"] % config.checkpoint_every == 0 or record["step"] == config.steps:
+            if record["step"] % config.checkpoint_every == 0 or record["step"] == config.steps or out_of_time:
                 checkpoint.save_train_state(manager, record["step"], state)
         if callback is not None:
             callback(record)
-    if run_dir is not None and int(state.step) == config.steps:
+        if out_of_time:
+            break
+    if run_dir is not None and (int(state.step) == config.steps or out_of_time):
         checkpoint.save_policy(run_dir, state.params)
     if manager is not None:
         manager.close()
