@@ -24,6 +24,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
 
 IPOPT = "ipopt"
 CONTACT_SUFFIX = "-contact"
+MJX_SUFFIX = "-mjx"
 
 
 @dataclass(frozen=True)
@@ -69,7 +70,8 @@ def resolve_plant(name: str | None, learned: dict, contact_ok: bool = False):
     contact twin) and the analytic plant IPOPT plans with.
 
     Default: the checkpoints' plant. ``<plant>-contact`` asks for the MuJoCo contact twin of
-    ``transmpc_mjx.plants.contact`` (closed loop only); IPOPT then plans on ``<plant>``'s model.
+    ``transmpc_mjx.plants.contact`` (closed loop only), ``<plant>-mjx`` for its MJX twin; IPOPT then
+    plans on ``<plant>``'s analytic model.
     """
     from transmpc_mjx.plants import get_plant
 
@@ -84,6 +86,9 @@ def resolve_plant(name: str | None, learned: dict, contact_ok: bool = False):
                              f"available ({error})") from None
         plant, step_fn = contact_twin(name)
         model = get_plant(name[: -len(CONTACT_SUFFIX)])
+    elif name is not None and name.endswith(MJX_SUFFIX):
+        model = get_plant(name[: -len(MJX_SUFFIX)])
+        plant = get_plant(name[: -len(MJX_SUFFIX)], "mjx")
     elif name is not None:
         plant = model = get_plant(name)
     elif learned:
@@ -208,7 +213,7 @@ def build_parser() -> argparse.ArgumentParser:
         p = commands.add_parser(name, help=command.help, description=command.help)
         p.add_argument("--checkpoint", nargs="+", default=[], metavar="RUN",
                        help="run folders of learned controllers (and/or 'ipopt')")
-        p.add_argument("--plant", help="plant name (default: the checkpoints'); '<plant>-contact' for MuJoCo contact")
+        p.add_argument("--plant", help="plant name (default: the checkpoints'); '<plant>-mjx' for its MJX twin, '<plant>-contact' for MuJoCo contact")
         p.add_argument("--out", type=Path, help=f"output folder (default runs/eval/{name})")
         command.add_arguments(p)
     return parser

@@ -35,3 +35,12 @@ def test_unknown_preset_is_an_argparse_error(capsys):
         main(["--preset", "huge"])
     assert exit_info.value.code == 2
     assert "invalid choice: 'huge'" in capsys.readouterr().err
+
+
+def test_steps_override_fits_the_chunk():
+    from train.__main__ import make_config, parse_args
+
+    config = make_config(parse_args(["--preset", "tiny", "--steps", "40"]))
+    assert (config.steps, config.chunk, config.checkpoint_every) == (40, 40, 40)
+    config = make_config(parse_args(["--preset", "paper", "--steps", "19000"]))
+    assert (config.steps, config.chunk, config.checkpoint_every) == (19000, 500, 2500)

@@ -48,11 +48,13 @@ def make_config(args):
             overrides[key] = json.loads(value)
         except json.JSONDecodeError:
             overrides[key] = value
-    config = preset_config(args.preset, **overrides)
-    if args.steps is not None and config.steps % config.chunk:
-        config = config.replace(chunk=_largest_divisor(config.steps, config.chunk),
-                                checkpoint_every=config.steps)
-    return config
+    base = preset_config(args.preset)
+    steps = overrides["steps"] or base.steps
+    chunk = overrides.get("chunk", base.chunk)
+    if steps % chunk and "chunk" not in overrides:  # --steps alone: fit the chunk to it
+        overrides["chunk"] = _largest_divisor(steps, chunk)
+        overrides.setdefault("checkpoint_every", steps)
+    return preset_config(args.preset, **overrides)
 
 
 def _largest_divisor(n: int, at_most: int) -> int:

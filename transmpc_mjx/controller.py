@@ -9,7 +9,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from transmpc_mjx.plants import get_plant
@@ -46,15 +45,16 @@ class Controller:
         self.policy, self.params, self.name = policy, params, name
         self.plant = policy.plant
         self.n_max = policy.n_max
-        self._apply = jax.jit(policy.apply)
+        # Parameters are closed over, so they are compiled in as constants: a call then only
+        # transfers the state, the reference and N (no parameter pytree to flatten per call).
+        self._apply = jax.jit(lambda x, reference, horizon: policy.apply(params, x, reference, horizon))
 
     def __call__(self, state, reference) -> np.ndarray:
         state, reference = check_inputs(state, reference, self.plant.n_x, self.plant.n_ref, self.n_max,
                                         self.policy.fixed_horizon)
         horizon = reference.shape[0]
         padded = np.concatenate([reference, np.repeat(reference[-1:], self.n_max - horizon, axis=0)], axis=0)
-        actions = self._apply(self.params, jnp.asarray(state, jnp.float32), jnp.asarray(padded, jnp.float32),
-                              horizon)
+        actions = self._apply(state.astype(np.float32), padded.astype(np.float32), np.int32(horizon))
         return np.asarray(actions)[:horizon].astype(float)
 
 

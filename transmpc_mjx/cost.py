@@ -27,6 +27,7 @@ def rollout_cost(plant: Plant, s0, actions, reference, horizon):
     """
     mask = horizon_mask(horizon, actions.shape[0])
     actions = jnp.where(mask[:, None], actions, 0.0)
+    reference = jnp.where(mask[:, None], reference, 0.0)  # NaN padding must not reach the gradient
 
     def step(s, inputs):
         u, r, real = inputs
