@@ -22,7 +22,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--plant", default="vehicle", help="registered plant name, or a plant spec .toml")
     parser.add_argument("--policy", default="transmpc", help="policy architecture")
     parser.add_argument("--preset", default="default", choices=sorted(PRESETS),
-                        help="default: 2-core CPU in about 15 min; paper: paper scale for a GPU; tiny: smoke test")
+                        help="default: 2-core CPU in about 6 min; paper: paper scale for a GPU; tiny: smoke test")
     parser.add_argument("--steps", type=int, help="learning iterations (overrides the preset)")
     parser.add_argument("--seed", type=int, help="random seed (overrides the preset)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=JSON",

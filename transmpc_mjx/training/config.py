@@ -100,7 +100,7 @@ class TrainConfig:
 
 
 PRESETS: dict[str, dict] = {
-    # Sized for a 2-core laptop CPU: about 15 minutes, and a controller that tracks sine and dlc.
+    # Sized for a 2-core laptop CPU: about 6 minutes, and a controller that tracks sine and dlc.
     "default": {},
     # The paper's scale (d_embed 256, 4 heads, feed-forward 256), for a GPU.
     "paper": {"model": {"d_embed": 256, "n_heads": 4, "d_ff": 256, "n_layers": 3}, "n_envs": 1024,
