@@ -121,11 +121,10 @@ def test_mjx_matches_models_over_short_horizons(evaluated):
         np.testing.assert_allclose(mjx_states[..., 7], analytic_states[..., 7])
 
 
+@pytest.mark.parametrize("evaluated", ["vehicle"], indirect=True)
 def test_vehicle_gradient_matches_central_differences(evaluated):
     """dV/d actions of the 20-step cost through MJX (float64) against central differences
     (h = 1e-5) along random directions, for every problem of the batch: relative error < 1e-6
-    (measured ~1e-9)."""
-    if evaluated["name"] != "vehicle":
-        pytest.skip("the float64 gradient check runs on the vehicle")
+    (measured ~1e-9). Only the vehicle's fixture computes gradients (compiling them is slow)."""
     for central, analytic in evaluated["directional"]:
         np.testing.assert_allclose(analytic, central, rtol=1e-6, atol=1e-6)

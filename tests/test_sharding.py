@@ -2,8 +2,7 @@
 
 The learning step shards its minibatch and the environments over ``config.devices`` devices
 (0: all visible) with replicated parameters (issue 6). The test runs in a subprocess so that
-``--xla_force_host_platform_device_count=2`` takes effect before jax starts. It is skipped only
-while ``TrainConfig`` has no ``devices`` field.
+``--xla_force_host_platform_device_count=2`` takes effect before jax starts.
 
 Sums over the batch are split in two, so results agree to float32 rounding, not bit for bit. One
 leaf is left out of the parameter comparison: the attention key bias, whose gradient is zero in
@@ -12,16 +11,11 @@ turns rounding noise into full-size steps; it has no effect on the actions, whic
 """
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import subprocess
 import sys
 from pathlib import Path
-
-import pytest
-
-from transmpc_mjx.training import TrainConfig
 
 SCRIPT = """
 import json
@@ -57,8 +51,6 @@ print(json.dumps({"params_error": params_error, "actions_error": relative(action
 """
 
 
-@pytest.mark.skipif("devices" not in {f.name for f in dataclasses.fields(TrainConfig)},
-                    reason="TrainConfig has no 'devices' field yet: the sharded learning step is not implemented")
 def test_two_devices_match_one():
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2", "JAX_PLATFORMS": "cpu",
            "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
