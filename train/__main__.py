@@ -31,6 +31,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     parser.add_argument("--time-limit", type=float, metavar="SECONDS",
                         help="stop (checkpointed, resumable) after the chunk that ends past this time")
+    parser.add_argument("--horizons", type=int, nargs="+", metavar="N",
+                        help="fixed-horizon policies (mlp): train one network per N into OUT/N<n>/")
     parser.add_argument("--no-summary", action="store_true", help="skip the closed-loop summary at the end")
     return parser.parse_args(argv)
 
@@ -61,32 +63,27 @@ def _largest_divisor(n: int, at_most: int) -> int:
     return max(d for d in range(1, at_most + 1) if n % d == 0)
 
 
-def main(argv=None) -> int:
-    args = parse_args(argv)
-    try:
-        from tqdm import tqdm
+def progress_bar(config, label: str):
+    """A tqdm bar fed by the training callback (closes itself at the run's last chunk)."""
+    from tqdm import tqdm
 
-        from transmpc_mjx import plants, policies
-        from transmpc_mjx.evaluation.summary import closed_loop_summary
-        from transmpc_mjx.training import train
+    bar = tqdm(total=config.steps, desc=label, unit="it")
 
-        config = make_config(args)
-        policies.make_policy(config.policy, plants.get_plant(config.plant, config.dynamics), config.n_max,
-                             **config.model)
-        plant_name = Path(config.plant).stem
-        backend = "-mjx" if config.dynamics == "mjx" else ""
-        out = args.out or Path("runs") / f"{plant_name}{backend}-{config.policy}-{config.preset}"
-        with tqdm(total=config.steps, desc=f"training {plant_name} ({config.dynamics})", unit="it") as bar:
-            def progress(record):
-                bar.n = record["step"]
-                bar.set_postfix(cost=f"{record['loss']:.4g}", eval_cost_per_step=f"{record['eval_cost_per_step']:.4g}",
-                                skipped=int(record["skipped"]))
-                bar.refresh()
-            result = train(config, out, resume=args.resume, callback=progress, time_limit=args.time_limit)
-    except ValueError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
-    print(f"checkpoint: {out}  (load with transmpc_mjx.load_controller({str(out)!r}))")
+    def update(record):
+        bar.n = record["step"]
+        bar.set_postfix(cost=f"{record['loss']:.4g}", eval_cost_per_step=f"{record['eval_cost_per_step']:.4g}",
+                        skipped=int(record["skipped"]))
+        bar.refresh()
+        if record["step"] >= config.steps or record.get("stopped_early"):
+            bar.close()
+    return update
+
+
+def report(result, out: Path, summary: bool) -> None:
+    """What a finished (or time-limited) run prints."""
+    from transmpc_mjx.evaluation.summary import closed_loop_summary
+
+    config = result.config
     if result.metrics and result.metrics[-1].get("stopped_early"):
         print(f"stopped early by --time-limit at iteration {result.metrics[-1]['step']} of {config.steps}; "
               f"--resume continues it")
@@ -94,9 +91,55 @@ def main(argv=None) -> int:
         first, last = result.metrics[0], result.metrics[-1]
         print(f"held-out cost per step: {first['eval_cost_per_step']:.4f} -> {last['eval_cost_per_step']:.4f}; "
               f"training cost (mean V, last chunk): {last['loss']:.4f}")
-    if not args.no_summary:
+    if summary:
         for line in closed_loop_summary(result.policy, result.params):
             print(line)
+    print(f"checkpoint: {out}  (load with transmpc_mjx.load_controller({str(out)!r}))")
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    try:
+        import jax
+
+        from transmpc_mjx import plants, policies
+        from transmpc_mjx.training import train
+        from transmpc_mjx.training.horizon_set import member_config, member_folder, train_horizon_set
+
+        config = make_config(args)
+        plant = plants.get_plant(config.plant, config.dynamics)
+        policy = policies.make_policy(config.policy, plant, config.n_max, **config.model)
+        if args.horizons and policy.fixed_horizon is None:
+            raise ValueError(f"--horizons is for fixed-horizon policies (mlp); {config.policy!r} serves every "
+                             f"N in 1..{config.n_max} with one network")
+        plant_name = Path(config.plant).stem
+        backend = "-mjx" if config.dynamics == "mjx" else ""
+        out = args.out or Path("runs") / f"{plant_name}{backend}-{config.policy}-{config.preset}"
+        label = f"training {plant_name} ({config.dynamics})"
+        def parameters(name, model):
+            module = policies.make_policy(name, plant, config.n_max, **model)
+            return policies.count_parameters(jax.eval_shape(module.init, jax.random.PRNGKey(0)))
+
+        reference_size = parameters("transmpc", config.model)
+        for n in args.horizons or [None]:
+            member = config if n is None else member_config(config, n)
+            size = parameters(member.policy, member.model)
+            print(f"{member.policy}{'' if n is None else f' (N = {n})'}: {size:,} parameters "
+                  f"({size / reference_size:.2f} x TransMPC's {reference_size:,} at these sizes)")
+        common = dict(resume=args.resume, time_limit=args.time_limit)
+        if args.horizons:
+            results = train_horizon_set(config, args.horizons, out, **common,
+                                        make_callback=lambda n, c: progress_bar(c, f"{label}, N = {n}"))
+            runs = [(result, member_folder(out, n)) for n, result in results.items()]
+        else:
+            runs = [(train(config, out, callback=progress_bar(config, label), **common), out)]
+    except ValueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    for result, folder in runs:
+        report(result, folder, summary=not args.no_summary and result is runs[-1][0])
+    if args.horizons:
+        print(f"horizon set: {out}  (load_controller serves N = {', '.join(map(str, sorted(args.horizons)))})")
     return 0
 
 

@@ -2,7 +2,9 @@
 
 ``load_controller(path)`` reads a run folder (config.json + policy/) and returns a
 :class:`Controller` that validates its inputs on the host, pads the reference to N_max, and runs
-one jit-compiled function for every horizon.
+one jit-compiled function for every horizon. A folder holding a horizon set (one fixed-horizon
+network per N, as MPC-MLP needs; see :mod:`transmpc_mjx.training.horizon_set`) loads as a
+:class:`HorizonSet`, which serves each of its horizons with the network trained for it.
 """
 from __future__ import annotations
 
@@ -57,14 +59,57 @@ class Controller:
         actions = self._apply(state.astype(np.float32), padded.astype(np.float32), np.int32(horizon))
         return np.asarray(actions)[:horizon].astype(float)
 
+    def serves(self, horizon: int) -> bool:
+        """Whether this controller produces sequences of length ``horizon``."""
+        fixed = self.policy.fixed_horizon
+        return 1 <= horizon <= self.n_max and (fixed is None or fixed == horizon)
 
-def load_controller(path: str | Path) -> Controller:
+    def at(self, horizon: int) -> "Controller":
+        """The controller that serves ``horizon`` (this one)."""
+        return self
+
+
+class HorizonSet:
+    """Fixed-horizon controllers under one name: the member trained for N serves horizon N."""
+
+    def __init__(self, members: dict[int, Controller], name: str):
+        if not members:
+            raise ValueError(f"horizon set {name!r} has no members")
+        shapes = {(m.plant.name, m.n_max) for m in members.values()}
+        if len(shapes) != 1:
+            raise ValueError(f"horizon set {name!r} mixes plants or N_max: {sorted(shapes)}")
+        self.members, self.name = dict(sorted(members.items())), name
+        self.plant = next(iter(members.values())).plant
+        self.horizons = list(self.members)
+        self.n_max = next(iter(members.values())).n_max  # the width references are padded to
+
+    def serves(self, horizon: int) -> bool:
+        return horizon in self.members
+
+    def at(self, horizon: int) -> Controller:
+        if horizon not in self.members:
+            raise ValueError(f"{self.name}: trained for horizons {self.horizons} only, got N = {horizon}")
+        return self.members[horizon]
+
+    def __call__(self, state, reference) -> np.ndarray:
+        return self.at(np.shape(reference)[0] if np.ndim(reference) == 2 else -1)(state, reference)
+
+
+LEARNED = (Controller, HorizonSet)
+
+
+def load_controller(path: str | Path) -> Controller | HorizonSet:
     """The controller trained in run folder ``path`` (``checkpoints/<plant>-<policy>-<preset>``)."""
     from transmpc_mjx.training import checkpoint
+
+    from transmpc_mjx.training import horizon_set
 
     path = Path(path)
     if not path.is_dir():
         raise ValueError(f"checkpoint folder {path} does not exist")
+    if (path / horizon_set.MANIFEST).is_file():
+        members = {n: load_controller(folder) for n, folder in horizon_set.member_folders(path).items()}
+        return HorizonSet(members, name=path.name)
     config = checkpoint.load_config(path)
     plant = get_plant(config.plant, config.dynamics)
     policy = make_policy(config.policy, plant, config.n_max, **config.model)

@@ -100,6 +100,7 @@ def batched_apply(policy):
 
 def batch_actions(controller, states, references, horizon: int) -> np.ndarray:
     """A learned controller's sequences for a batch of states in one vmapped call, (n, N, n_u)."""
+    controller = controller.at(horizon)
     policy = controller.policy
     apply = batched_apply(policy)
     refs = references[:, :policy.n_max]
@@ -161,13 +162,8 @@ def run_accuracy(plant: Plant, controllers: dict, horizons, n_states: int = 200,
                                     "median_solve_time": float(np.median(optima["solve_time"])),
                                     "cached": bool(optima["cached"])}
         for name, controller in controllers.items():
-            if serves(controller, horizon):
+            if controller.serves(horizon):
                 actions = batch_actions(controller, states, references, horizon)
                 result["controllers"][name][horizon] = compare(plant, actions, optima, states, references, horizon)
     return result
 
-
-def serves(controller, horizon: int) -> bool:
-    """Whether a learned controller produces sequences of length ``horizon``."""
-    fixed = controller.policy.fixed_horizon
-    return horizon <= controller.n_max and (fixed is None or fixed == horizon)

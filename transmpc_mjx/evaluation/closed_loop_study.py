@@ -12,8 +12,7 @@ import numpy as np
 from tqdm import tqdm
 
 from transmpc_mjx.closed_loop import N_STEPS, Trajectory, simulate_controller, simulate_policy, tracking_metrics
-from transmpc_mjx.controller import Controller
-from transmpc_mjx.evaluation.accuracy import serves
+from transmpc_mjx.controller import LEARNED
 from transmpc_mjx.mpc import IpoptMPC
 from transmpc_mjx.plants.base import Plant
 from transmpc_mjx.references import resolve_path
@@ -26,15 +25,16 @@ def lenient(mpc: IpoptMPC) -> IpoptMPC:
 
 def horizons_of(controller, horizons) -> list[int]:
     """The requested horizons a controller can serve (IPOPT: all up to its N_max)."""
-    if isinstance(controller, Controller):
-        return [n for n in horizons if serves(controller, n)]
+    if isinstance(controller, LEARNED):
+        return [n for n in horizons if controller.serves(n)]
     return [n for n in horizons if n <= controller.n_max]
 
 
 def run_one(plant: Plant, controller, table: np.ndarray, horizon: int, n_steps: int,
             step_fn=None) -> tuple[Trajectory, dict]:
     """One closed-loop run and its extra statistics (solver failures and solve time for IPOPT)."""
-    if isinstance(controller, Controller) and step_fn is None:
+    if isinstance(controller, LEARNED) and step_fn is None:
+        controller = controller.at(horizon)
         trajectory = simulate_policy(plant, controller.policy, controller.params, table, horizon, n_steps)
         return trajectory, {}
     if isinstance(controller, IpoptMPC):

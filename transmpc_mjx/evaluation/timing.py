@@ -19,8 +19,8 @@ import numpy as np
 from tqdm import tqdm
 
 from transmpc_mjx.closed_loop import simulate_controller
-from transmpc_mjx.controller import Controller
-from transmpc_mjx.evaluation.accuracy import batched_apply, serves
+from transmpc_mjx.controller import Controller, HorizonSet
+from transmpc_mjx.evaluation.accuracy import batched_apply
 from transmpc_mjx.mpc import IpoptMPC, IpoptOptions
 from transmpc_mjx.plants.base import Plant
 from transmpc_mjx.references import resolve_path
@@ -62,14 +62,17 @@ class _Recorder:
         return actions
 
 
-def on_cpu(controller: Controller) -> Controller:
-    """The same controller with its parameters on the host CPU."""
+def on_cpu(controller):
+    """The same controller (or horizon set) with its parameters on the host CPU."""
+    if isinstance(controller, HorizonSet):
+        return HorizonSet({n: on_cpu(m) for n, m in controller.members.items()}, controller.name)
     cpu = jax.devices("cpu")[0]
     return Controller(controller.policy, jax.device_put(controller.params, cpu), controller.name)
 
 
 def throughput(controller, states, references, batch_sizes, repeats: int = 5) -> dict:
-    """Sequences per second of the vmapped policy at N = N_max for each batch size."""
+    """Sequences per second of the vmapped policy at its largest horizon for each batch size."""
+    controller = controller.at(max(n for n in range(1, controller.n_max + 1) if controller.serves(n)))
     apply, policy = batched_apply(controller.policy), controller.policy
     result = {}
     for batch in batch_sizes:
@@ -117,7 +120,7 @@ def run_timing(plant: Plant, controllers: dict, horizons, n_calls: int = 100, n_
         ipopt = result["ipopt"][horizon] = medians(recorder.times)
         with jax.default_device(jax.devices("cpu")[0]):
             for name, controller in cpu_controllers.items():
-                if serves(controller, horizon):
+                if controller.serves(horizon):
                     policy = medians([timed_call(controller, x, r)[1] for x, r in recorder.inputs])
                     result["controllers"][name][horizon] = policy
                     result["ratio"][name][horizon] = {k: ipopt[k] / policy[k] for k in policy}
