@@ -278,15 +278,32 @@ def plot_scenario(plant: Plant, scenario: Scenario, trajectories: dict[str, Traj
 
 
 # --------------------------------------------------------------------------- the study
+def study_plant(controllers: dict, plant: Plant | str | None = None) -> Plant:
+    """The analytic plant a study simulates: ``plant``, else the (analytic model of the) learned
+    controllers' variant, else ``diffdrive``. Every controller that carries a plant (learned ones,
+    IPOPT) must be of this variant, so all are judged, and IPOPT plans, with the same cost."""
+    names = {c.plant.name for c in controllers.values() if hasattr(c, "plant")}
+    if isinstance(plant, str) or plant is None:
+        name = plant or next((c.plant.name for c in controllers.values() if isinstance(c, Controller)),
+                             next(iter(names), "diffdrive"))
+        plant = get_plant(name)
+    if plant.extra.get("task") != "obstacle_avoidance":
+        raise ValueError(f"plant {plant.name!r} has no obstacle task (use diffdrive or diffdrive-smooth)")
+    if names - {plant.name}:
+        raise ValueError(f"controllers of plant(s) {sorted(names - {plant.name})} cannot be compared on "
+                         f"{plant.name!r}: the costs differ")
+    return plant
+
+
 def run_obstacle_study(controllers: dict, n_scenarios: int = 100, seed: int = 0, out_dir=None,
                        horizon: int = 20, n_steps: int = N_STEPS, scenarios: list[Scenario] | None = None,
-                       n_plots: int = 2) -> dict:
+                       n_plots: int = 2, plant: Plant | str | None = None) -> dict:
     """Every controller on the same obstacle scenarios.
 
     Args:
       controllers: name -> learned ``Controller`` (all scenarios in one vmapped scan) or any
-        step-wise ``controller(x, reference) -> (N, n_u)`` on the analytic diffdrive (IPOPT runs
-        lenient: failed solves are counted, not raised).
+        step-wise ``controller(x, reference) -> (N, n_u)`` (IPOPT runs lenient: failed solves are
+        counted, not raised). All simulate on the analytic model of :func:`study_plant`.
       n_scenarios, seed: the seeded scenarios of :func:`make_scenarios` (ignored if ``scenarios``).
       out_dir: where ``obstacles.json`` and the plots of the first ``n_plots`` scenarios go (None:
         nothing is written).
@@ -295,7 +312,7 @@ def run_obstacle_study(controllers: dict, n_scenarios: int = 100, seed: int = 0,
       ``{"scenarios": [...], "summary": {name: totals}, "runs": {name: [per-scenario metrics]},
       "figures": [...]}``.
     """
-    plant = get_plant("diffdrive")
+    plant = study_plant(controllers, plant)
     horizons = {name: min(horizon, getattr(c, "n_max", horizon)) for name, c in controllers.items()}
     n_rows = n_steps + max([horizon, *(getattr(c, "n_max", 0) for c in controllers.values())]) + 1
     scenarios = scenarios or make_scenarios(n_scenarios, seed, n_steps, n_rows)
@@ -303,7 +320,7 @@ def run_obstacle_study(controllers: dict, n_scenarios: int = 100, seed: int = 0,
     world = world_plant(plant, k)
     step_fn = jax.jit(world.step)
     tables = np.stack([plant.reference_from_path(sc.path, n_rows) for sc in scenarios])
-    result = {"scenarios": [{"name": sc.name, "obstacles": sc.obstacles.tolist()} for sc in scenarios],
+    result = {"plant": plant.name, "scenarios": [{"name": sc.name, "obstacles": sc.obstacles.tolist()} for sc in scenarios],
               "n_steps": n_steps, "seed": seed, "summary": {}, "runs": {}, "figures": []}
     trajectories = {}
     for name, controller in controllers.items():

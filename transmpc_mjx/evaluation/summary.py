@@ -10,6 +10,8 @@ def closed_loop_summary(policy: Policy, params, horizon: int | None = None) -> l
     """One line per benchmark path: mean lateral error and total cost at the largest horizon."""
     plant = policy.plant
     horizon = horizon or policy.fixed_horizon or policy.n_max
+    if plant.extra.get("task") == "obstacle_avoidance":
+        return obstacle_summary(policy, params, horizon)
     if plant.extra.get("task") not in (None, "path_tracking"):
         return []
     lines = [f"closed loop, N = {horizon}, {N_STEPS} steps:"]
@@ -20,3 +22,21 @@ def closed_loop_summary(policy: Policy, params, horizon: int | None = None) -> l
         lines.append(f"  {name:5s} mean |dy| = {metrics['dy']:.4f} m   dist = {metrics['dist']:.4f} m   "
                      f"J = {metrics['J']:.3f}   C = {metrics['C']:.4f}")
     return lines
+
+
+def obstacle_summary(policy: Policy, params, horizon: int, n_scenarios: int = 10, seed: int = 0) -> list[str]:
+    """Seeded obstacle scenarios (straight and curved paths, 25 s) on the analytic model: collisions,
+    clearance, tracking away from obstacles, returns to the path and input bounds."""
+    from transmpc_mjx.controller import Controller
+    from transmpc_mjx.evaluation.obstacles import N_STEPS as OBSTACLE_STEPS, run_obstacle_study
+
+    result = run_obstacle_study({"policy": Controller(policy, params)}, n_scenarios, seed, horizon=horizon)
+    s = result["summary"]["policy"]
+    fmt = lambda v, spec: "n/a" if v is None else format(v, spec)
+    return [f"obstacle scenarios ({result['plant']}, analytic model), N = {s['horizon']}, {OBSTACLE_STEPS} steps, "
+            f"seed {seed}:",
+            f"  collision runs {s['collision_runs']}/{s['runs']} ({s['collision_steps']} steps)   "
+            f"min clearance {fmt(s['min_clearance'], '.3f')} m (mean {fmt(s['mean_min_clearance'], '.3f')} m)",
+            f"  distance to path away from obstacles {fmt(s['dist_away'], '.4f')} m (max {s['max_dist_away']:.3f} m)   "
+            f"returned {s['returned_runs']}/{s['runs']}   inputs in bounds {s['all_inputs_in_bounds']}   "
+            f"effort {fmt(s['effort'], '.4f')}"]

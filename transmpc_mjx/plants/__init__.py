@@ -51,16 +51,17 @@ def _register_builtin() -> None:
     _BUILTIN_DONE = True
     from transmpc_mjx.plants import diffdrive, vehicle
 
-    def mjx_factory(name):
+    def mjx_factory(name, **options):
         def make():  # imported on first use: loading MuJoCo MJX is slow and chatty
             from transmpc_mjx.plants import mjx_robots
-            return getattr(mjx_robots, f"make_{name}_mjx")()
+            return getattr(mjx_robots, f"make_{name}_mjx")(**options)
         return make
 
     register_plant("vehicle", "analytic", vehicle.make_vehicle)
-    register_plant("diffdrive", "analytic", diffdrive.make_diffdrive)
     register_plant("vehicle", "mjx", mjx_factory("vehicle"))
-    register_plant("diffdrive", "mjx", mjx_factory("diffdrive"))
+    for variant in diffdrive.VARIANTS:  # "diffdrive" (SPEC's hinge) and "diffdrive-smooth"
+        register_plant(variant, "analytic", lambda variant=variant: diffdrive.make_diffdrive(variant))
+        register_plant(variant, "mjx", mjx_factory("diffdrive", variant=variant))
 
 
 __all__ = ["Plant", "get_plant", "list_plants", "register_plant"]

@@ -15,9 +15,18 @@ unchanged; with a single obstacle size it is a constant and SPEC's 7-dimensional
 CasADi for IPOPT). The task functions (cost, features, samplers) never call the dynamics, so an
 MJX twin can reuse them with ``dataclasses.replace``.
 
-Known limit of SPEC's intrusion-only penalty: at 0.4 m/s an N = 20 horizon looks 0.8 m ahead,
-less than the 0.7-1 m pass distance, and the penalty has no gradient outside the safety circle,
-so even IPOPT tends to stop in front of an obstacle on the path (safe, but it never passes).
+Two registered variants (``VARIANTS``), the same model and task with different costs:
+
+* ``diffdrive``: SPEC §5's intrusion-only hinge ``w_c min(l_c, 0)^2``. Known limit: at 0.4 m/s an
+  N = 20 horizon looks 0.8 m ahead, less than the 0.7-1 m pass distance, and the hinge has no
+  gradient outside the safety circle, so even IPOPT stops in front of an obstacle on the path (on
+  20 seeded scenarios at N = 20: 3 collision runs, 1 return to the path).
+* ``diffdrive-smooth``: SPEC's "smooth variant": ``min(l_c, 0)`` becomes
+  ``0.5 (l_c - sqrt(l_c^2 + 4 beta^2))`` with beta = 0.3 m, which matches the hinge deep inside and
+  decays as ``-beta^2 / l_c`` outside, so the obstacle is felt before the safety circle; the
+  heading weight drops from 0.5 to 0.05 so that turning away from the path to pass is cheap. On
+  the same 20 scenarios IPOPT had 0 collision runs and 13 returns. The obstacle controller is
+  trained on this variant.
 """
 from __future__ import annotations
 
@@ -51,12 +60,10 @@ U_WEIGHTS = (1.0, 1.0)
 # intrusion D / (1 + w_c), about 1 cm for w_c = 100, a tenth of r_safe.
 COLLISION_WEIGHT = 100.0
 DISTANCE_EPS = 1e-6          # sqrt(d^2 + eps): finite gradient at zero distance (m^2)
-# SPEC §5's smooth variant, off by default: min(l_c, 0) becomes 0.5 (l_c - sqrt(l_c^2 + 4 beta^2)),
-# which matches it deep inside and decays as -beta^2 / l_c outside, so the penalty is felt before
-# the safety circle. On 20 seeded scenarios, IPOPT at N = 20 with beta = 0.3 m and a heading
-# weight of 0.05 had 0 collision runs and 13 returns to the path, against 3 and 1 with SPEC's
-# hinge and the weights above (see the module docstring's known limit).
-COLLISION_SMOOTHING = 0.0    # beta (m); 0 is SPEC's hinge
+# SPEC §5's hinge ("diffdrive") and its smooth variant ("diffdrive-smooth", see the module
+# docstring): the collision smoothing beta (m; 0 is the hinge) and the heading weight.
+VARIANTS = {"diffdrive": {"smoothing": 0.0, "heading_weight": STATE_WEIGHTS[2]},
+            "diffdrive-smooth": {"smoothing": 0.3, "heading_weight": 0.05}}
 
 
 def dynamics(x, u, ops):
@@ -71,20 +78,26 @@ def clearance(x, ops):
     return ops.sqrt(x[5] ** 2 + x[6] ** 2 + DISTANCE_EPS) - (R_EGO + x[7] + R_SAFE)
 
 
-def collision_cost(x, ops, smoothing: float | None = None):
-    """w_c min(l_c, 0)^2: zero when clear, quadratic in the intrusion into the safety circle
-    (with ``smoothing`` beta > 0, the smooth variant of ``COLLISION_SMOOTHING``)."""
-    beta = COLLISION_SMOOTHING if smoothing is None else smoothing
+def collision_cost(x, ops, smoothing: float = 0.0):
+    """w_c min(l_c, 0)^2: zero when clear, quadratic in the intrusion into the safety circle; with
+    ``smoothing`` beta > 0 the smooth variant 0.5 (l_c - sqrt(l_c^2 + 4 beta^2)) replaces min(l_c, 0)."""
     l_c = clearance(x, ops)
-    intrusion = ops.fmin(l_c, 0.0) if beta == 0 else 0.5 * (l_c - ops.sqrt(l_c**2 + 4 * beta**2))
+    intrusion = ops.fmin(l_c, 0.0) if smoothing == 0 else 0.5 * (l_c - ops.sqrt(l_c**2 + 4 * smoothing**2))
     return COLLISION_WEIGHT * intrusion**2
 
 
-def stage_cost(x_next, r, u, ops):
-    """l(x_{i+1}, r_{t+i+1}, u_i) = l_track + w_c min(l_c, 0)^2 (SPEC §5)."""
-    tracking = sum(wt * (x_next[i] - r[i]) ** 2 for i, wt in enumerate(STATE_WEIGHTS))
-    return (tracking + W_WEIGHT * x_next[4] ** 2 + U_WEIGHTS[0] * u[0] ** 2 + U_WEIGHTS[1] * u[1] ** 2
-            + collision_cost(x_next, ops))
+def make_stage_cost(smoothing: float = 0.0, heading_weight: float = STATE_WEIGHTS[2]):
+    """l(x_{i+1}, r_{t+i+1}, u_i) = l_track + collision term (SPEC §5), for one variant."""
+    weights = (STATE_WEIGHTS[0], STATE_WEIGHTS[1], heading_weight, STATE_WEIGHTS[3])
+
+    def stage_cost(x_next, r, u, ops):
+        tracking = sum(wt * (x_next[i] - r[i]) ** 2 for i, wt in enumerate(weights))
+        return (tracking + W_WEIGHT * x_next[4] ** 2 + U_WEIGHTS[0] * u[0] ** 2 + U_WEIGHTS[1] * u[1] ** 2
+                + collision_cost(x_next, ops, smoothing))
+    return stage_cost
+
+
+stage_cost = make_stage_cost()  # SPEC §5's hinge
 
 
 def _saturate(dx, dy, scale):
@@ -174,17 +187,21 @@ def sample_training_reference(key, length):
     return rows * jnp.array([PATH_SCALE, PATH_SCALE, 1.0, PATH_SCALE])
 
 
-def make_diffdrive() -> Plant:
+def make_diffdrive(variant: str = "diffdrive") -> Plant:
+    """The analytic plant of ``variant`` ("diffdrive": SPEC's hinge, "diffdrive-smooth")."""
+    if variant not in VARIANTS:
+        raise ValueError(f"unknown diffdrive variant {variant!r}; choose from {sorted(VARIANTS)}")
+    options = VARIANTS[variant]
     return Plant(
-        name="diffdrive", dt=T,
+        name=variant, dt=T,
         state_names=("px", "py", "phi", "v", "w", "ox_rel", "oy_rel", "r_obs"),
         input_names=("dv", "dw"),
         reference_names=("rx", "ry", "rphi", "rv"),
         u_low=U_LOW, u_high=U_HIGH, input_weights=U_WEIGHTS,
-        dynamics=dynamics, stage_cost=stage_cost, features=features,
+        dynamics=dynamics, stage_cost=make_stage_cost(**options), features=features,
         reference_from_path=reference_from_path,
         sample_training_reference=sample_training_reference,
         sample_initial_state=sample_initial_state,
         initial_state=initial_state, check_state=check_state,
-        extra={"task": "obstacle_avoidance"},
+        extra={"task": "obstacle_avoidance", **options},
     )

@@ -49,12 +49,14 @@ def make_vehicle_mjx(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "vehicle.xml") -
         extra={**task.extra, "xml": str(xml), "substeps": n_substeps})
 
 
-def make_diffdrive_mjx(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "diffdrive.xml") -> Plant:
+def make_diffdrive_mjx(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "diffdrive.xml",
+                       variant: str = "diffdrive") -> Plant:
     """The SPEC §5 robot on MJX: s = [qpos, qvel, ox, oy, r_obs] with the obstacle static in the
-    world, x = [px, py, phi, v, w, ox-px, oy-py, r_obs] as in the analytic plant, input [dv, dw]."""
+    world, x = [px, py, phi, v, w, ox-px, oy-py, r_obs] as in the analytic plant, input [dv, dw];
+    ``variant`` picks the cost (``plants.diffdrive.VARIANTS``)."""
     from transmpc_mjx.plants.diffdrive import make_diffdrive
 
-    task = make_diffdrive()
+    task = make_diffdrive(variant)
     model = load_model(xml, timestep=task.dt / n_substeps)
     chassis = PlanarBody(model)
     ctrl = Ctrl(model, ("left", "right", "grip"))
@@ -75,5 +77,5 @@ def make_diffdrive_mjx(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "diffdrive.xml
         return jnp.concatenate([s, jnp.stack([x[0] + x[5], x[1] + x[6], x[7]]).astype(s.dtype)])
 
     return dataclasses.replace(
-        task, name="diffdrive", dynamics=None, dynamics_kind="mjx", step=make_step(model, wheel_law, n_substeps),
+        task, dynamics=None, dynamics_kind="mjx", step=make_step(model, wheel_law, n_substeps),
         observe=observe, embed=embed, extra={**task.extra, "xml": str(xml), "substeps": n_substeps})
