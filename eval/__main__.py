@@ -5,6 +5,7 @@ Sub-commands:
   closed-loop  dy, dist, J, C on sine / dlc / CSV paths for a list of horizons (Tables II/III)
   timing       time per control sequence, policy vs IPOPT, and policy batch throughput (Fig. 7)
   all          the three studies and a report folder (report.md, JSON, CSV, PNG)
+  obstacles    differential-drive obstacle avoidance against IPOPT (SPEC §5, Fig. 9)
 
 The library does the work (transmpc_mjx.evaluation); this file parses and picks controllers.
 """
@@ -191,6 +192,44 @@ def _sweep_argument(p, flag="--horizons"):
                    help="horizons N of the accuracy and timing studies (default 1..N_max)")
 
 
+# ------------------------------------------------------------------------------ obstacles (SPEC §5)
+def run_obstacles(args, out: Path) -> str:
+    from transmpc_mjx.evaluation import obstacles as study
+    from transmpc_mjx.mpc import IpoptMPC
+
+    controllers = dict(load_learned(args.checkpoint))
+    if len(args.paths) != len(args.obstacles):
+        raise ValueError(f"--paths and --obstacles pair up: got {len(args.paths)} path and "
+                         f"{len(args.obstacles)} obstacle file(s)")
+    plant = study.study_plant(controllers, args.plant)
+    if args.ipopt or IPOPT in args.checkpoint:
+        controllers[IPOPT] = IpoptMPC(plant, args.horizon)
+    if not controllers:
+        raise ValueError("no controller to evaluate: give --checkpoint run folders and/or --ipopt")
+    n_rows = args.steps + max([args.horizon, *(getattr(c, "n_max", 0) for c in controllers.values())]) + 1
+    n_seeded = args.scenarios if args.scenarios is not None else (0 if args.paths else 100)
+    scenarios = study.make_scenarios(n_seeded, args.seed, args.steps, n_rows) + [
+        study.load_scenario(p, o, n_rows) for p, o in zip(args.paths, args.obstacles)]
+    if not scenarios:
+        raise ValueError("no scenario: --scenarios 0 and no --paths/--obstacles")
+    result = study.run_obstacle_study(controllers, seed=args.seed, out_dir=out, horizon=args.horizon,
+                                      n_steps=args.steps, scenarios=scenarios, n_plots=args.plots, plant=plant)
+    text = study.obstacle_markdown(result, "python -m eval " + shlex.join(args.argv))
+    (out / "obstacles.md").write_text(text + "\n")
+    return text
+
+
+def _obstacles_arguments(p):
+    p.add_argument("--ipopt", action="store_true", help="also run IPOPT MPC on the same cost (or list 'ipopt' in --checkpoint)")
+    p.add_argument("--scenarios", type=int_at_least(0), help="seeded scenarios (default 100, or 0 with --paths)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the scenarios")
+    p.add_argument("--paths", nargs="+", default=[], metavar="CSV", help="user path files t,x,y[,phi][,v]")
+    p.add_argument("--obstacles", nargs="+", default=[], metavar="CSV", help="one obstacle file x,y,r per --paths file")
+    p.add_argument("--horizon", type=positive_int, default=20, help="horizon N (a learned N_max below it is used instead)")
+    p.add_argument("--steps", type=positive_int, default=250, help="closed-loop steps per scenario (25 s)")
+    p.add_argument("--plots", type=int_at_least(0), default=4, help="scenarios drawn as Fig. 9-kind PNGs")
+
+
 # One entry per sub-command: adding one here (help, its arguments, its run function) extends the CLI.
 SUBCOMMANDS: dict[str, Subcommand] = {
     "accuracy": Subcommand("open-loop accuracy against IPOPT (Fig. 5)",
@@ -202,6 +241,8 @@ SUBCOMMANDS: dict[str, Subcommand] = {
     "all": Subcommand("every study and a report folder",
                       lambda p: (_sweep_argument(p, "--sweep-horizons"), _accuracy_arguments(p),
                                  _closed_loop_arguments(p), _timing_arguments(p)), run_all),
+    "obstacles": Subcommand("differential-drive obstacle avoidance against IPOPT (SPEC §5, Fig. 9)",
+                            _obstacles_arguments, run_obstacles),
 }
 
 

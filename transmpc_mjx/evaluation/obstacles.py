@@ -18,6 +18,7 @@ from pathlib import Path as FilePath
 import jax
 import jax.numpy as jnp
 import numpy as np
+from tqdm import tqdm
 
 from transmpc_mjx.closed_loop import Trajectory, distance_to_curve, simulate_policy_batch
 from transmpc_mjx.controller import Controller
@@ -180,7 +181,8 @@ def _run_controller(plant, world, step_fn, controller, scenarios, tables, horizo
         return runs, [{} for _ in runs]
     controller = lenient(controller) if isinstance(controller, IpoptMPC) else controller
     results = [run_one(scenario_plant(world, plant, sc, k), controller, t, horizon, n_steps, step_fn)
-               for sc, t in zip(scenarios, tables)]
+               for sc, t in tqdm(list(zip(scenarios, tables)), desc=getattr(controller, "name", "controller"),
+                                 unit="scenario", disable=len(scenarios) < 5)]
     return [r[0] for r in results], [r[1] for r in results]
 
 
@@ -339,3 +341,34 @@ def run_obstacle_study(controllers: dict, n_scenarios: int = 100, seed: int = 0,
             result["figures"].append(str(file))
         (out_dir / "obstacles.json").write_text(json.dumps(result, indent=1))
     return result
+
+
+# --------------------------------------------------------------------------- report
+COLUMNS = [("N", "horizon", "d"), ("collision runs", "collision_runs", "d"), ("collision steps", "collision_steps", "d"),
+           ("min l_c [m]", "min_clearance", ".3f"), ("mean min l_c [m]", "mean_min_clearance", ".3f"),
+           ("dist away [m]", "dist_away", ".4f"), ("max dist away [m]", "max_dist_away", ".3f"),
+           ("pos. error away [m]", "position_error_away", ".4f"), ("effort", "effort", ".4f"),
+           ("inputs in bounds", "all_inputs_in_bounds", ""), ("returned", "returned_runs", "d"),
+           ("solver failures", "solver_failures", "d")]
+
+
+def obstacle_markdown(result: dict, command: str | None = None) -> str:
+    """The study as Markdown: one row per controller (SPEC §5 metrics) and the figures."""
+    lines = [f"## Obstacle avoidance ({result['plant']}, {len(result['scenarios'])} scenarios, "
+             f"{result['n_steps']} steps, seed {result['seed']})", ""]
+    if command:
+        lines += [f"`{command}`", ""]
+    lines += ["Collision: l_c + r_safe < 0 (the robot's disc touches the obstacle). \"dist away\": distance to "
+              f"the path where the reference point clears every safety circle by {AWAY_MARGIN} m. Returned: "
+              f"final distance < {RETURN_TOLERANCE} m and lag < {LAG_TOLERANCE} m.", "",
+              "| controller | " + " | ".join(c[0] for c in COLUMNS) + " |",
+              "| --- |" + " --- |" * len(COLUMNS)]
+    for name, summary in result["summary"].items():
+        runs = result["runs"][name]
+        values = {**summary, "solver_failures": sum(r.get("solver_failures", 0) for r in runs)
+                  if any("solver_failures" in r for r in runs) else None}
+        cells = ["n/a" if values[key] is None else (f"{values[key]}/{summary['runs']}" if key in (
+            "collision_runs", "returned_runs") else format(values[key], spec)) for _, key, spec in COLUMNS]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines += [""] + [f"![{FilePath(f).stem}]({FilePath(f).name})" for f in result["figures"]]
+    return "\n".join(lines)
