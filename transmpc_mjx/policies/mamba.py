@@ -2,8 +2,15 @@
 
 Each block projects tokens to an inner width (expand x d_embed) split into a signal x and a gate
 z; x runs through one selective SSM per direction (own causal conv 4, input-dependent Δ, B, C,
-state dim 32, solved by ``jax.lax.associative_scan``); the two directions are summed, gated by
-silu(z) and projected back, as in Vision Mamba's bidirectional block (shared in/out projections).
+state dim 32); the two directions are summed, gated by silu(z) and projected back, as in Vision
+Mamba's bidirectional block (shared in/out projections).
+
+The recurrence is solved by ``jax.lax.scan`` over the (at most N_max + 1) tokens, carrying the
+(d_inner, d_state) state and emitting only y_t = C_t h_t, with the step rematerialised in the
+backward pass. ``jax.lax.associative_scan`` (the parallel form) materialises the decay, drive and
+state tensors of shape (L, d_inner, d_state) per level and sample: XLA's memory analysis of the
+paper-preset learning step (batch 2048) gave 98 GB of temporaries, more than an 80 GB H100 holds;
+the sequential form needs only the carried states for the backward pass.
 """
 from __future__ import annotations
 
@@ -15,13 +22,6 @@ import jax.numpy as jnp
 
 from transmpc_mjx.policies.bidirectional import CausalConv, bidirectional
 from transmpc_mjx.policies.sequence import SequencePolicy
-
-
-def _combine(earlier, later):
-    """Compose two steps of h <- a * h + b (``earlier`` applied first)."""
-    a1, b1 = earlier
-    a2, b2 = later
-    return a1 * a2, a2 * b1 + b2
 
 
 def _dt_bias_init(dt_min=1e-3, dt_max=0.1):
@@ -53,10 +53,15 @@ class SelectiveSSM(nn.Module):
                              [self.dt_rank, self.dt_rank + self.d_state], axis=-1)
         dt = nn.softplus(nn.Dense(d_inner, bias_init=_dt_bias_init(), name="dt_proj")(dt))  # (L, d_inner)
         a = -jnp.exp(self.param("A_log", _a_log_init, (d_inner, self.d_state)))
-        decay = jnp.exp(dt[:, :, None] * a)                  # (L, d_inner, d_state)
-        drive = (dt * x)[:, :, None] * b[:, None, :]
-        _, h = jax.lax.associative_scan(_combine, (decay, drive), axis=0)
-        return jnp.einsum("lds,ls->ld", h, c) + self.param("D", nn.initializers.ones, (d_inner,)) * x
+
+        @jax.checkpoint
+        def step(h, inputs):
+            dt_t, x_t, b_t, c_t = inputs
+            h = jnp.exp(dt_t[:, None] * a) * h + (dt_t * x_t)[:, None] * b_t[None, :]
+            return h, h @ c_t
+
+        _, y = jax.lax.scan(step, jnp.zeros((d_inner, self.d_state), x.dtype), (dt, x, b, c))
+        return y + self.param("D", nn.initializers.ones, (d_inner,)) * x
 
 
 class BiMamba(nn.Module):
