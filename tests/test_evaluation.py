@@ -187,3 +187,12 @@ def test_cli_closed_loop_on_the_contact_twin(tiny_run, tmp_path, capsys):
     code, _, err = run_cli(capsys, "accuracy", "--checkpoint", tiny_run[0], "--plant", "vehicle-contact",
                            "--out", tmp_path)
     assert code == 2 and "supported by closed-loop only" in err
+
+
+def test_cli_export_writes_artifacts_that_reproduce_the_controller(tiny_run, tmp_path, capsys):
+    run_dir, _ = tiny_run
+    code, out, _ = run_cli(capsys, "export", "--checkpoint", run_dir, "--platforms", "cpu", "--out", tmp_path)
+    assert code == 0, out
+    assert (tmp_path / f"{run_dir.name}.stablehlo").is_file() and (tmp_path / f"{run_dir.name}.stablehlo.json").is_file()
+    row = next(line for line in out.splitlines() if line.startswith(f"| {run_dir.name} "))
+    assert row.rstrip(" |").endswith("| 0")  # the same XLA program: bit-exact
