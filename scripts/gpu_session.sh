@@ -42,6 +42,12 @@ if [ "$MODE" = start ]; then
   if [ -z "${NO_BENCH:-}" ]; then
     mkdir -p "$OUT/bench"; OUT="$OUT/bench" timeout $(( CALL_SECONDS / 2 )) bash scripts/gpu_bench.sh 2>&1 | tail -n 80
   fi
+  # MPS lets the lanes' kernels share the card instead of time-slicing it; without it they still run.
+  if nvidia-cuda-mps-control -d 2>/dev/null; then
+    python -c "import jax; assert jax.devices()[0].platform == 'gpu'; jax.numpy.ones(1).block_until_ready()" \
+      > /dev/null 2>&1 && echo "MPS on" \
+      || { echo quit | nvidia-cuda-mps-control; echo "MPS failed its check: off"; }
+  fi
   for n in $(grep -v '^#' $JOBS | awk '{print $1}' | sort -u); do
     setsid nohup bash -c "$(declare -f lane); RUNS=$RUNS; JOBS=$JOBS; lane $n $DEADLINE" > "$RUNS/lane$n.log" 2>&1 < /dev/null &
   done
