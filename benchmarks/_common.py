@@ -108,12 +108,31 @@ def is_out_of_memory(error: Exception) -> bool:
 
 # ---------------------------------------------------------------------- ceilings
 def matmul_rate(dtype, n: int, repeats: int, precision=None) -> float:
-    """Measured FLOP/s of an n x n x n matrix product (random data, 3 input sets in rotation)."""
+    """Measured FLOP/s of an n x n x n matrix product (random data, 3 input sets in rotation).
+
+    ``precision`` is a ``jax.default_matmul_precision`` name ("tensorfloat32", "float32", ...);
+    None keeps jax's default.
+    """
     keys = jax.random.split(jax.random.PRNGKey(0), 6)
     mats = [jax.random.normal(k, (n, n), jnp.float32).astype(dtype) for k in keys]
-    product = jax.jit(lambda a, b: jnp.matmul(a, b, precision=precision))
+    with jax.default_matmul_precision(precision):
+        product = jax.jit(lambda a, b: jnp.matmul(a, b)).lower(*mats[:2]).compile()
     seconds = median_time(product, [tuple(mats[i:i + 2]) for i in range(0, 6, 2)], repeats)["median_s"]
     return 2.0 * n ** 3 / seconds
+
+
+def matmul_error(dtype, precision=None, n: int = 1024) -> float:
+    """||A B - ref|| / ||ref|| of one product in ``dtype`` / ``precision`` against float32 at
+    "highest" precision on upcast inputs (fresh random data): about 1e-6 is float32, 3e-4 tf32,
+    1e-3..1e-2 bf16. Tells which mode jax's default float32 precision really uses on this device."""
+    k1, k2 = jax.random.split(jax.random.PRNGKey(11))
+    a = jax.random.normal(k1, (n, n), jnp.float32).astype(dtype)
+    b = jax.random.normal(k2, (n, n), jnp.float32).astype(dtype)
+    with jax.default_matmul_precision("highest"):
+        ref = jax.jit(jnp.matmul)(a.astype(jnp.float32), b.astype(jnp.float32))
+    with jax.default_matmul_precision(precision):
+        out = jax.jit(jnp.matmul)(a, b).astype(jnp.float32)
+    return float(jnp.linalg.norm(out - ref) / jnp.linalg.norm(ref))
 
 
 def copy_bandwidth(n_bytes: int, repeats: int) -> float:
@@ -124,12 +143,32 @@ def copy_bandwidth(n_bytes: int, repeats: int) -> float:
 
 
 def compile_with_cost(jitted, *args):
-    """``jitted`` compiled for ``args`` (call it with the same args) and XLA's FLOPs and bytes accessed."""
+    """``jitted`` compiled for ``args`` (call it with the same args) and its cost: XLA's FLOPs and
+    bytes accessed (cost analysis), and the bytes of the arguments and outputs (memory analysis:
+    the least a call must move, each input read once and each output written once).
+
+    XLA's cost analysis counts the body of a while loop (``lax.scan``) once, not once per trip.
+    """
     compiled = jitted.lower(*args).compile()
     analysis = compiled.cost_analysis()
     if isinstance(analysis, (list, tuple)):  # older jax returns one dict per device
         analysis = analysis[0]
-    return compiled, {"flops": float(analysis.get("flops", 0.0)), "bytes": float(analysis.get("bytes accessed", 0.0))}
+    cost = {"flops": float(analysis.get("flops", 0.0)), "bytes": float(analysis.get("bytes accessed", 0.0))}
+    try:
+        memory = compiled.memory_analysis()
+        cost["io_bytes"] = float(memory.argument_size_in_bytes + memory.output_size_in_bytes)
+        cost["temp_bytes"] = float(memory.temp_size_in_bytes)
+    except Exception:  # noqa: BLE001 -- not every backend reports memory
+        cost["io_bytes"] = cost["temp_bytes"] = None
+    return compiled, cost
+
+
+def cost_counts_loop_trips() -> bool:
+    """Whether XLA's cost analysis multiplies a scan body by its trip count on this backend."""
+    def scanned(length):
+        fn = jax.jit(lambda a: jax.lax.scan(lambda c, _: (c @ a, None), a, None, length=length)[0])
+        return compile_with_cost(fn, jnp.ones((64, 64)))[1]["flops"]
+    return scanned(10) > 5 * scanned(1)
 
 
 # ---------------------------------------------------------------------- the policy

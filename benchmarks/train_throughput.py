@@ -1,5 +1,10 @@
 """Training throughput of ``Trainer.run_chunk``: learning steps/s and (state, horizon) samples/s,
-with the sampling phase and the learning step timed apart, and an optional profile."""
+optionally with the sampling phase and the learning step timed apart, and an optional profile of
+one chunk whose top device ops are reported.
+
+Any registered policy (``--policy transmpc|mlp|bigru|mamba|ttt``) and either dynamics backend;
+the model sizes are the preset's (baselines read the keys they know: d_embed, d_ff, ...).
+"""
 from __future__ import annotations
 
 import collections
@@ -13,40 +18,56 @@ import jax
 
 
 def time_chunks(trainer, state, n_chunks: int):
-    """Seconds of each of ``n_chunks`` chunks after one warm-up chunk (compilation) and the final state."""
+    """Compile seconds (first chunk, its iterations included), seconds of each of ``n_chunks`` chunks
+    after it, and the final state."""
+    start = time.perf_counter()
     state, _ = trainer.run_chunk(state)
     jax.block_until_ready(state)
+    first = time.perf_counter() - start
     seconds = []
     for _ in range(n_chunks):
         start = time.perf_counter()
         state, summary = trainer.run_chunk(state)
         jax.block_until_ready((state, summary))
         seconds.append(time.perf_counter() - start)
-    return seconds, state
+    return first, seconds, state
 
 
-def phase_times(trainer, state, repeats: int) -> dict:
-    """Median seconds of one sampling phase and one learning step, each jitted on its own."""
-    sample = jax.jit(trainer._sample_phase)
-    learn = jax.jit(trainer._learn_phase)
-    key = jax.random.PRNGKey(3)
-    return {"sample_phase_s": c.median_time(sample, [(state.params, state.envs, key)], repeats)["median_s"],
-            "learn_step_s": c.median_time(learn, [(state.params, state.opt_state, state.buffer, key)],
-                                          repeats)["median_s"]}
+def phase_times(trainer, state, repeats: int, phases: set[str]) -> dict:
+    """Median seconds of one sampling phase and/or one learning step, each jitted on its own."""
+    key, result = jax.random.PRNGKey(3), {}
+    if "sample" in phases:
+        result["sample_ms"] = 1e3 * c.median_time(jax.jit(trainer._sample_phase),
+                                                  [(state.params, state.envs, key)], repeats)["median_s"]
+    if "learn" in phases:
+        result["learn_ms"] = 1e3 * c.median_time(jax.jit(trainer._learn_phase),
+                                                 [(state.params, state.opt_state, state.buffer, key)],
+                                                 repeats)["median_s"]
+    return result
 
 
-def top_ops(trace_dir: str, count: int = 15) -> list[dict]:
-    """The ops with the most total time in a profile: the device's "XLA Ops" line if there is one
-    (nested lines such as "XLA Modules" would count the same time twice), else host ops."""
-    events = json.load(gzip.open(next(Path(trace_dir).rglob("*.trace.json.gz"))))["traceEvents"]
-    threads = {(e["pid"], e["tid"]) for e in events
-               if e.get("ph") == "M" and e.get("name") == "thread_name" and e["args"]["name"] == "XLA Ops"}
+def top_ops(trace_dir: str, count: int = 15) -> tuple[str, list[dict]]:
+    """(source, ops with the most total time) of a profile. Source: the device's "XLA Ops" lines if
+    there are any (nested lines such as "XLA Modules" would count the same time twice), else the
+    GPU's stream lines (kernels), else every host event."""
+    files = sorted(Path(trace_dir).rglob("*.trace.json.gz"))
+    if not files:
+        return f"no *.trace.json.gz under {trace_dir}", []
+    events = json.load(gzip.open(files[-1]))["traceEvents"]
+    meta = [e for e in events if e.get("ph") == "M"]
+    processes = {e.get("pid"): e.get("args", {}).get("name", "") for e in meta if e.get("name") == "process_name"}
+    lines = {(e.get("pid"), e.get("tid")): e.get("args", {}).get("name", "") for e in meta
+             if e.get("name") == "thread_name"}
+    xla_ops = {k for k, name in lines.items() if name == "XLA Ops"}
+    streams = {k for k, name in lines.items() if name.startswith("Stream") and "GPU" in processes.get(k[0], "")}
+    source, chosen = ("XLA Ops", xla_ops) if xla_ops else ("GPU streams", streams) if streams else ("host", None)
     totals = collections.Counter()
     for e in events:
-        if "dur" in e and not e["name"].startswith("$") and (not threads or (e["pid"], e.get("tid")) in threads):
+        if "dur" in e and not str(e.get("name", "")).startswith("$") \
+                and (chosen is None or (e.get("pid"), e.get("tid")) in chosen):
             totals[e["name"]] += e["dur"]
     total = sum(totals.values()) or 1.0
-    return [{"op": name[:60], "ms": us / 1e3, "share": us / total} for name, us in totals.most_common(count)]
+    return source, [{"op": name[:70], "ms": us / 1e3, "share": us / total} for name, us in totals.most_common(count)]
 
 
 def main() -> None:
@@ -54,34 +75,49 @@ def main() -> None:
     p.add_argument("--preset", default="paper")
     p.add_argument("--plant", default="vehicle")
     p.add_argument("--dynamics", default="analytic", choices=("analytic", "mjx"))
+    p.add_argument("--policy", default="transmpc", help="registered policy: transmpc, mlp, bigru, mamba, ttt")
     p.add_argument("--chunk", type=int, help="iterations per device call (default: the preset's)")
     p.add_argument("--chunks", type=int, default=3, help="timed chunks after the warm-up chunk")
+    p.add_argument("--phases", default="sample,learn",
+                   help="phases to jit and time apart (comma list of sample, learn; '' for none)")
     p.add_argument("--repeats", type=int, default=20, help="repeats of each phase timed apart")
     p.add_argument("--profile", help="write a jax.profiler trace of one chunk to this folder")
     args = c.parse(p, {"preset": "tiny", "chunks": 2, "repeats": 3})
+    from transmpc_mjx.policies import count_parameters
     from transmpc_mjx.training import build, preset_config
 
-    overrides = {"chunk": args.chunk, "checkpoint_every": args.chunk}
-    config = preset_config(args.preset, plant=args.plant, dynamics=args.dynamics, **overrides)
-    _, trainer = build(config)
+    base = preset_config(args.preset)
+    chunk = args.chunk or base.chunk
+    # steps only shapes the learning-rate schedule here; keep the preset's, rounded to the chunk
+    overrides = {"chunk": chunk, "checkpoint_every": chunk, "steps": chunk * max(1, base.steps // chunk)}
+    config = preset_config(args.preset, plant=args.plant, dynamics=args.dynamics, policy=args.policy, **overrides)
+    policy, trainer = build(config)
     state = trainer.init(jax.random.PRNGKey(config.seed))
-    seconds, state = time_chunks(trainer, state, args.chunks)
+    first, seconds, state = time_chunks(trainer, state, args.chunks)
     per_step = sorted(seconds)[len(seconds) // 2] / config.chunk
-    phases = phase_times(trainer, state, args.repeats)
-    row = {"preset": args.preset, "dynamics": args.dynamics, "chunk": config.chunk, "batch": config.batch_size,
+    row = {"preset": args.preset, "policy": args.policy, "dynamics": args.dynamics,
+           "parameters": count_parameters(state.params), "chunk": config.chunk, "batch": config.batch_size,
            "n_envs": config.n_envs, "steps_per_s": 1 / per_step, "samples_per_s": config.batch_size / per_step,
            "env_steps_per_s": config.n_envs / per_step, "step_ms": 1e3 * per_step,
-           "sample_ms": 1e3 * phases["sample_phase_s"], "learn_ms": 1e3 * phases["learn_step_s"],
+           "first_chunk_s": first, "compile_s_estimate": first - config.chunk * per_step,
            "chunk_seconds": seconds}
-    row["rest_ms"] = row["step_ms"] - row["sample_ms"] - row["learn_ms"]
+    row.update(phase_times(trainer, state, args.repeats, {s for s in args.phases.split(",") if s}))
+    if "sample_ms" in row and "learn_ms" in row:
+        row["rest_ms"] = row["step_ms"] - row["sample_ms"] - row["learn_ms"]
     if args.profile:
-        with jax.profiler.trace(args.profile):
-            state, summary = trainer.run_chunk(state)
-            jax.block_until_ready((state, summary))
-        row["profile"], row["top_ops"] = args.profile, top_ops(args.profile)
-        c.print_table(row["top_ops"], ["op", "ms", "share"])
-    c.print_table([row], ["preset", "dynamics", "batch", "n_envs", "steps_per_s", "samples_per_s", "step_ms",
-                          "sample_ms", "learn_ms", "rest_ms"])
+        try:  # a profiler failure (no CUPTI, ...) must not lose the throughput numbers
+            with jax.profiler.trace(args.profile, create_perfetto_trace=True):
+                state, summary = trainer.run_chunk(state)
+                jax.block_until_ready((state, summary))
+            row["profile"] = args.profile
+            row["top_ops_source"], row["top_ops"] = top_ops(args.profile)
+            print(f"top ops of one chunk of {config.chunk} iterations ({row['top_ops_source']}):")
+            c.print_table(row["top_ops"], ["op", "ms", "share"])
+        except Exception as error:  # noqa: BLE001
+            row["profile_error"] = f"{type(error).__name__}: {error}"[:500]
+            print(f"profile failed: {row['profile_error']}")
+    c.print_table([row], ["policy", "dynamics", "parameters", "batch", "n_envs", "steps_per_s", "samples_per_s",
+                          "step_ms", "sample_ms", "learn_ms", "rest_ms", "compile_s_estimate"])
     c.write_json(args.out, args, row)
 
 
