@@ -6,7 +6,8 @@
 #       lane's runs one after another, all of them time-limited to end by the deadline (counted
 #       from now); pack what exists into $OUT shortly before this call's time is up.
 #   bash scripts/gpu_session.sh pack SECONDS_OF_THIS_CALL
-#       wait until every lane is done or the call's time is nearly up, then pack into $OUT.
+#       wait until every lane is done or the call's time is nearly up, then pack into $OUT; with
+#       BENCH_AFTER="mlp bigru ..." and every lane done, first run those benchmarks on the quiet card.
 # Runs live in /tmp/gpu_runs/<name>/ (config, log, policy, stdout, command); train_state stays behind.
 set -u
 MODE=$1; CALL_SECONDS=$2
@@ -40,7 +41,8 @@ if [ "$MODE" = start ]; then
   fi
   nvidia-smi --query-gpu=name,memory.total,clocks.max.sm --format=csv
   if [ -z "${NO_BENCH:-}" ]; then
-    mkdir -p "$OUT/bench"; OUT="$OUT/bench" timeout $(( CALL_SECONDS / 2 )) bash scripts/gpu_bench.sh 2>&1 | tail -n 80
+    mkdir -p "$OUT/bench"
+    OUT="$OUT/bench" ONLY=${BENCH_FIRST:-"ceilings train_analytic batch"} BUDGET=200 timeout 300 bash scripts/gpu_bench.sh 2>&1 | tail -n 80
   fi
   # MPS lets the lanes' kernels share the card instead of time-slicing it; without it they still run.
   if nvidia-cuda-mps-control -d 2>/dev/null; then
@@ -56,4 +58,9 @@ LANES=$(grep -v '^#' $JOBS | awk '{print $1}' | sort -u | wc -l)
 while [ $(( $(date +%s) - CALL_START )) -lt $(( CALL_SECONDS - 40 )) ] && [ "$(ls $RUNS/lane*.done 2>/dev/null | wc -l)" -lt "$LANES" ]; do
   sleep 10
 done
+LEFT=$(( CALL_SECONDS - 60 - $(date +%s) + CALL_START ))
+if [ "$MODE" = pack ] && [ -n "${BENCH_AFTER:-}" ] && [ "$(ls $RUNS/lane*.done | wc -l)" -ge "$LANES" ] && [ $LEFT -gt 60 ]; then
+  mkdir -p "$OUT/bench"  # the quiet card again: the benchmarks left out of the first call
+  OUT="$OUT/bench" ONLY="$BENCH_AFTER" BUDGET=$LEFT timeout $LEFT bash scripts/gpu_bench.sh 2>&1 | tail -n 60
+fi
 pack
