@@ -7,12 +7,11 @@ For several seeds, a smooth random input sequence (ax, delta) is applied open lo
 discretisation and the dropped vy*w term. Runs on CPU in about a minute (mostly compilation) and
 unchanged on GPU:
 
-    python benchmarks/mjx_vs_analytic.py [--seeds 5]
+    python benchmarks/mjx_vs_analytic.py [--seeds 5] [--quick] [--out FILE.json]
 """
 from __future__ import annotations
 
-import argparse
-
+import _common as c
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -84,10 +83,10 @@ def compare(seeds: int) -> list[dict]:
     return rows
 
 
-def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=5)
-    args = parser.parse_args(argv)
+def main() -> None:
+    p = c.parser("mjx_vs_analytic", __doc__.splitlines()[0])
+    p.add_argument("--seeds", type=int, default=5)
+    args = c.parse(p, {"seeds": 1})
     rows = compare(args.seeds)
     print(f"device: {jax.devices()[0].platform}")
     print("max |MJX - model| over the horizon (pos: planar distance, m; phi rad; vx, vy m/s; w rad/s)")
@@ -100,6 +99,7 @@ def main(argv=None) -> None:
             sel = [r for r in rows if r["vs"] == vs and r["N"] == n]
             print(f"mean over seeds, N = {n:3d}, vs {vs:3s}: pos_max {np.mean([r['pos_max'] for r in sel]):.4f} m, "
                   f"phi {np.mean([r['phi'] for r in sel]):.4f} rad, vx {np.mean([r['vx'] for r in sel]):.4f} m/s")
+    c.write_json(args.out, args, rows)
 
 
 if __name__ == "__main__":

@@ -6,8 +6,9 @@
 #   batch           batch 1..1e6 sequences/s in f32 and bf16, bf16 accuracy (trained parameters)
 #   train_mjx       paper preset through MJX (compile ~90 s, short timed chunks)
 #   mlp bigru mamba ttt   the baselines' training throughput at the paper preset's sizes
-# Benchmarks run in that order; one whose estimate would end past BUDGET seconds (default 240,
-# counted from the start) is skipped and says so; run those later with ONLY="...".
+# Benchmarks run in that order. The first four always run (about 250 s on an H100 with the wheel
+# install: MJX's compile is most of it); a baseline whose estimate would end past BUDGET seconds
+# (default 240, counted from the start) is skipped and says so: run those later with ONLY="...".
 # Usage: bash scripts/gpu_bench.sh [CHECKPOINT_DIR]    (default checkpoints/vehicle-transmpc-paper)
 #   QUICK=1   tiny sizes on any machine (CPU smoke run of this script)
 #   ONLY="batch mlp"   run just these benchmarks;  BUDGET=600  a longer budget
@@ -35,18 +36,18 @@ if [ "$QUICK" = 1 ]; then  # also hide casadi, as on the GPU machine, so no benc
   echo 'raise ImportError("casadi is hidden by QUICK=1 (the GPU machine has none)")' > /tmp/gpu_bench_nocasadi/casadi/__init__.py
   export PYTHONPATH=/tmp/gpu_bench_nocasadi:$PYTHONPATH
   Q=--quick; TRAIN="--chunk 10 --chunks 1 --repeats 2"; MJX="--chunk 2 --chunks 1"; BASE="--chunk 10 --chunks 1"
-  BATCH="--max-batch 100 --accuracy-count 64"; PRESET=tiny
+  BATCH="--max-batch 100 --micro-batch 32 --accuracy-count 64"; PRESET=tiny
 else
   Q=; TRAIN="--chunk 100 --chunks 3 --repeats 20"; MJX="--chunk 10 --chunks 2"; BASE="--chunk 50 --chunks 2"
   BATCH="--max-batch 1000000 --factor 10"; PRESET=paper
 fi
 
 STATUS=0
-bench() {  # bench NAME ESTIMATE_SECONDS COMMAND...
-  local name=$1 estimate=$2; shift 2
+bench() {  # bench NAME ESTIMATE_SECONDS core|optional COMMAND...
+  local name=$1 estimate=$2 kind=$3; shift 3
   local now=$(( $(date +%s) - START ))
   if [ -n "$ONLY" ] && [[ " $ONLY " != *" $name "* ]]; then return; fi
-  if [ "$QUICK" != 1 ] && [ $(( now + estimate )) -gt "$BUDGET" ]; then
+  if [ "$QUICK" != 1 ] && [ "$kind" = optional ] && [ $(( now + estimate )) -gt "$BUDGET" ]; then
     echo "[$(date -u +%T) +${now}s] SKIP $name: estimate ${estimate}s would end past the ${BUDGET}s budget"
     return
   fi
@@ -59,15 +60,15 @@ bench() {  # bench NAME ESTIMATE_SECONDS COMMAND...
   [ $rc = 0 ] || STATUS=1
 }
 
-bench ceilings 40 python3 benchmarks/gpu_ceilings.py $Q --preset $PRESET --run-dir "$CKPT" --out "$OUT/gpu_ceilings.json"
+bench ceilings 40 core python3 benchmarks/gpu_ceilings.py $Q --preset $PRESET --run-dir "$CKPT" --out "$OUT/gpu_ceilings.json"
 # the learning step alone is timed by gpu_ceilings; here the sampling phase and a profile
-bench train_analytic 50 python3 benchmarks/train_throughput.py $Q --preset $PRESET --dynamics analytic $TRAIN \
+bench train_analytic 50 core python3 benchmarks/train_throughput.py $Q --preset $PRESET --dynamics analytic $TRAIN \
   --phases sample --profile /tmp/profile_analytic --out "$OUT/train_analytic.json"
-bench batch 60 python3 benchmarks/batch_throughput.py $Q --run-dir "$CKPT" $BATCH --out "$OUT/batch_throughput.json"
-bench train_mjx 110 python3 benchmarks/train_throughput.py $Q --preset $PRESET --dynamics mjx $MJX --phases '' \
+bench batch 60 core python3 benchmarks/batch_throughput.py $Q --run-dir "$CKPT" $BATCH --out "$OUT/batch_throughput.json"
+bench train_mjx 110 core python3 benchmarks/train_throughput.py $Q --preset $PRESET --dynamics mjx $MJX --phases '' \
   --out "$OUT/train_mjx.json"
 for policy in mlp bigru mamba ttt; do
-  bench "$policy" 30 python3 benchmarks/train_throughput.py $Q --preset $PRESET --policy "$policy" $BASE --phases '' \
+  bench "$policy" 30 optional python3 benchmarks/train_throughput.py $Q --preset $PRESET --policy "$policy" $BASE --phases '' \
     --out "$OUT/train_$policy.json"
 done
 
@@ -75,4 +76,4 @@ echo "[$(date -u +%T) +$(( $(date +%s) - START ))s] all done (status $STATUS)"
 python3 benchmarks/summarize.py "$OUT"
 return $STATUS
 }
-main "$@"
+main "$@"; exit $?
