@@ -1,30 +1,31 @@
 """CPU latency per control sequence at batch 1 for N = 1..N_max: the in-process jitted controller,
-the exported StableHLO artifact, and IPOPT where it is available; then a size sweep (d_embed x
-layers) at N = N_max.
+the exported StableHLO artifact (in this process and in a fresh runtime interpreter that imports
+only jax, numpy and the loader), and IPOPT in the same run; then a size sweep (d_embed x layers)
+at N = N_max.
 
-"controller" columns time the user's call (input checks, padding, device call, copy back);
-"raw" columns time the compiled function alone on device arrays.
+IPOPT ("warm", the default) drives the plant along the sine path for each N, warm-started from
+its previous solution as in deployment (as ``python -m eval timing`` does), and every learned
+variant is timed on exactly the inputs IPOPT saw; "cold" forgets the warm start before each call
+on sampled problems. "controller" columns time the user's call (input checks, padding, device
+call, copy back); "raw" columns time the compiled function alone on device arrays.
 """
 from __future__ import annotations
 
 import os
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")  # the robot's CPU, also on a machine with a GPU
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):  # IPOPT/MUMPS on one thread, as eval does
+    os.environ.setdefault(_var, "1")
 
 import importlib.util  # noqa: E402
 import tempfile  # noqa: E402
+import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import _common as c  # noqa: E402
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
-
-
-def problems(plant, n_max: int, horizon: int, count: int):
-    """``count`` numpy (state, reference[:horizon]) pairs."""
-    states, references = c.random_problems(plant, n_max, count, seed=horizon)
-    return [(s, r[:horizon]) for s, r in zip(np.asarray(states, float), np.asarray(references, float))]
 
 
 def raw_args(controller, pairs):
@@ -34,51 +35,92 @@ def raw_args(controller, pairs):
     return [(jnp.asarray(s, jnp.float32), jnp.asarray(padded(r), jnp.float32), jnp.int32(len(r))) for s, r in pairs]
 
 
-def ipopt_controller(plant, n_max: int):
-    """A cold-started IPOPT call (warm start forgotten before every call), or None without the module."""
-    if importlib.util.find_spec("transmpc_mjx.mpc.ipopt") is None:
-        print("note: transmpc_mjx.mpc.ipopt is absent; IPOPT is skipped")
-        return None
-    from transmpc_mjx.mpc.ipopt import IpoptMPC, IpoptOptions
+def ipopt_available() -> bool:
+    if importlib.util.find_spec("casadi") is None:
+        print("note: casadi is absent; IPOPT is skipped")
+        return False
+    return True
 
-    mpc = IpoptMPC(plant, n_max, IpoptOptions(strict=False))
+
+def ipopt_warm(plant, horizon: int, n_calls: int, path: str = "sine"):
+    """IPOPT in closed loop along ``path`` at horizon N: (seconds per call after 3 warm-up calls,
+    the (state, reference) inputs of those calls)."""
+    from transmpc_mjx.closed_loop import simulate_controller
+    from transmpc_mjx.mpc import IpoptMPC, IpoptOptions
+    from transmpc_mjx.references import resolve_path
+
+    n_rows = n_calls + 3 + horizon + 1
+    table = plant.reference_from_path(resolve_path(path, n_rows, plant.dt), n_rows)
+    mpc = IpoptMPC(plant, horizon, IpoptOptions(strict=False))
+    inputs, times = [], []
+
+    def recorder(state, reference):
+        start = time.perf_counter()
+        actions = mpc(state, reference)
+        times.append(time.perf_counter() - start)
+        inputs.append((np.array(state, float), np.array(reference, float)))
+        return actions
+    simulate_controller(plant, recorder, table, horizon, n_calls + 3)
+    return float(np.median(times[3:])), inputs[3:], mpc.n_failures
+
+
+def ipopt_cold(plant, horizon: int, pairs, repeats: int) -> float:
+    """Median seconds of a cold-started IPOPT call (warm start forgotten before each call)."""
+    from transmpc_mjx.mpc import IpoptMPC, IpoptOptions
+
+    mpc = IpoptMPC(plant, horizon, IpoptOptions(strict=False))
 
     def call(state, reference):
         mpc.reset()
         return mpc(state, reference)
-    return call
+    return c.median_time(call, pairs, repeats, warmup=2)["median_s"]
 
 
-def latency_rows(controller, exported, ipopt, horizons, repeats: int, ipopt_repeats: int) -> list[dict]:
-    jit_raw = jax.jit(controller.policy.apply)
-    rows = []
+def latency_rows(controller, exported, artifact, ipopt: str, horizons, repeats: int, ipopt_calls: int) -> list[dict]:
+    from transmpc_mjx.export import runtime_latency, sample_problems
+
+    jit_params = jax.jit(controller.policy.apply)
+    rows, inputs = [], {}
     for horizon in horizons:
-        pairs = problems(controller.plant, controller.n_max, horizon, 16)
-        device = raw_args(controller, pairs)
-        timed = {"controller": (controller, pairs), "controller_raw": (lambda *a: jit_raw(controller.params, *a), device),
-                 "export": (exported, pairs), "export_raw": (exported.raw, device)}
-        if ipopt is not None:
-            timed["ipopt"] = (ipopt, pairs)
         row = {"N": horizon}
+        if ipopt == "warm":
+            seconds, pairs, failures = ipopt_warm(controller.plant, horizon, ipopt_calls)
+            row.update(ipopt_us=1e6 * seconds, ipopt_failures=failures)
+        else:
+            states, references = sample_problems(controller.plant, controller.n_max, [horizon])[horizon]
+            pairs = list(zip(states, references))
+            if ipopt == "cold":
+                row["ipopt_us"] = 1e6 * ipopt_cold(controller.plant, horizon, pairs, ipopt_calls)
+        inputs[horizon] = (np.stack([s for s, _ in pairs]), np.stack([r for _, r in pairs]))
+        device = raw_args(controller, pairs)
+        timed = {"controller": (controller, pairs),
+                 "controller_raw": (lambda *a: jit_params(controller.params, *a), device),
+                 "export": (exported, pairs), "export_raw": (exported.raw, device)}
         for name, (fn, args) in timed.items():
-            n = ipopt_repeats if name == "ipopt" else repeats
-            row[f"{name}_us"] = 1e6 * c.median_time(fn, args, n, warmup=3)["median_s"]
-        if ipopt is not None:
-            row["ipopt_over_controller"] = row["ipopt_us"] / row["controller_us"]
+            row[f"{name}_us"] = 1e6 * c.median_time(fn, args, repeats, warmup=3)["median_s"]
         rows.append(row)
         print(row, flush=True)
-    return rows
+    runtime = runtime_latency(artifact, inputs, repeats, warmup=3)
+    for row in rows:
+        row["runtime_us"] = runtime["latency"][row["N"]]["call_us"]
+        row["runtime_raw_us"] = runtime["latency"][row["N"]]["raw_us"]
+        if "ipopt_us" in row:
+            row["ipopt_over_controller"] = row["ipopt_us"] / row["controller_us"]
+            row["ipopt_over_runtime"] = row["ipopt_us"] / row["runtime_us"]
+    return rows, runtime["loaded"]
 
 
 def size_sweep(plant, n_max: int, sizes: list[tuple[int, int]], repeats: int) -> list[dict]:
     """Controller latency at N = n_max for random parameters of each (d_embed, n_layers)."""
     from transmpc_mjx import Controller, make_policy
+    from transmpc_mjx.export import sample_problems
     from transmpc_mjx.policies import count_parameters
 
-    rows, pairs = [], problems(plant, n_max, n_max, 16)
+    states, references = sample_problems(plant, n_max, [n_max])[n_max]
+    rows, pairs = [], list(zip(states, references))
     for d_embed, n_layers in sizes:
-        policy = make_policy("transmpc", plant, n_max, d_embed=d_embed, n_heads=4, d_ff=2 * d_embed,
-                             n_layers=n_layers)
+        policy = make_policy("transmpc", plant, n_max, d_embed=d_embed, n_heads=min(4, max(1, d_embed // 8)),
+                             d_ff=2 * d_embed, n_layers=n_layers)
         params = policy.init(jax.random.PRNGKey(0))
         latency = c.median_time(Controller(policy, params), pairs, repeats, warmup=3)["median_s"]
         rows.append({"d_embed": d_embed, "n_layers": n_layers, "d_ff": 2 * d_embed,
@@ -91,11 +133,13 @@ def main() -> None:
     p.add_argument("--run-dir", type=Path, help="trained run folder (default: random parameters of --preset)")
     p.add_argument("--preset", default="default", help="model sizes when no --run-dir is given")
     p.add_argument("--repeats", type=int, default=300, help="timed calls per N of the learned controllers")
-    p.add_argument("--ipopt-repeats", type=int, default=20, help="timed IPOPT calls per N")
-    p.add_argument("--no-ipopt", action="store_true", help="skip IPOPT")
+    p.add_argument("--ipopt", choices=("warm", "cold", "none"), default="warm", help="IPOPT timing (see above)")
+    p.add_argument("--ipopt-calls", type=int, default=40, help="timed IPOPT calls per N")
+    p.add_argument("--no-ipopt", action="store_true", help="same as --ipopt none")
+    p.add_argument("--horizons", help="comma list of N (default 1..N_max)")
     p.add_argument("--sweep", default="32x1,64x1,64x2,128x2,128x3,256x3",
                    help="d_embed x n_layers sizes for the latency/size sweep ('' for none)")
-    args = c.parse(p, {"preset": "tiny", "repeats": 20, "ipopt_repeats": 3, "sweep": "16x1,32x1"})
+    args = c.parse(p, {"preset": "tiny", "repeats": 20, "ipopt_calls": 5, "sweep": "16x1,32x1"})
     from transmpc_mjx import Controller, load_controller
     from transmpc_mjx.export import export_policy, load_exported
 
@@ -104,18 +148,28 @@ def main() -> None:
     else:
         _, policy, params = c.build_policy(args.preset)
         controller = Controller(policy, params, name=f"random-{args.preset}")
-    with tempfile.TemporaryDirectory() as folder:
-        exported = load_exported(export_policy(controller, Path(folder) / "policy.jaxexport", platforms=("cpu",)))
-    ipopt = None if args.no_ipopt else ipopt_controller(controller.plant, controller.n_max)
+    ipopt = "none" if args.no_ipopt or (args.ipopt != "none" and not ipopt_available()) else args.ipopt
     n_max = controller.n_max
-    horizons = sorted({h for h in (1, 2, 5, 10) if h < n_max} | {n_max}) if args.quick else range(1, n_max + 1)
-    rows = latency_rows(controller, exported, ipopt, horizons, args.repeats, args.ipopt_repeats)
+    if args.horizons:
+        horizons = [int(h) for h in args.horizons.split(",")]
+    elif args.quick:
+        horizons = sorted({h for h in (1, 2, 5, 10) if h < n_max} | {n_max})
+    else:
+        horizons = list(range(1, n_max + 1))
+    load = os.getloadavg()
+    with tempfile.TemporaryDirectory() as folder:
+        artifact = export_policy(controller, Path(folder) / "policy.jaxexport", platforms=("cpu",))
+        exported = load_exported(artifact)
+        rows, loaded = latency_rows(controller, exported, artifact, ipopt, horizons, args.repeats, args.ipopt_calls)
     sizes = [tuple(int(v) for v in s.split("x")) for s in args.sweep.split(",") if s]
     sweep = size_sweep(controller.plant, n_max, sizes, args.repeats)
-    columns = ["N", "controller_us", "controller_raw_us", "export_us", "export_raw_us"]
-    c.print_table(rows, columns + (["ipopt_us", "ipopt_over_controller"] if ipopt else []))
-    c.print_table(sweep, ["d_embed", "n_layers", "d_ff", "parameters", "controller_us"])
-    c.write_json(args.out, args, {"controller": controller.name, "latency": rows, "size_sweep": sweep})
+    columns = ["N", "controller_us", "controller_raw_us", "export_us", "export_raw_us", "runtime_us", "runtime_raw_us"]
+    c.print_table(rows, columns + (["ipopt_us", "ipopt_over_controller", "ipopt_over_runtime"] if ipopt != "none" else []))
+    print(f"training modules imported by the runtime interpreter: {loaded or 'none'}; load average {load}")
+    if sweep:
+        c.print_table(sweep, ["d_embed", "n_layers", "d_ff", "parameters", "controller_us"])
+    c.write_json(args.out, args, {"controller": controller.name, "ipopt": ipopt, "load_average_at_start": load,
+                                  "runtime_loaded_training_modules": loaded, "latency": rows, "size_sweep": sweep})
 
 
 if __name__ == "__main__":

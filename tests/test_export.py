@@ -121,3 +121,22 @@ def test_bad_batch_and_missing_files_rejected(artifacts, tmp_path):
         load_exported(batch)(np.stack([np.ones(6), np.full(6, np.nan)]), np.ones((2, 4, 4)))
     with pytest.raises(ValueError, match="not an exported policy"):
         load_exported(tmp_path / "missing.jaxexport")
+
+
+def test_export_run_writes_checks_and_times(tiny_run, tmp_path):
+    """The ``eval export`` body: both artifacts, exact agreement, latency in a fresh runtime."""
+    import json as _json
+
+    from transmpc_mjx.export import export_run
+
+    run_dir, _ = tiny_run
+    controller = load_controller(run_dir)
+    text = export_run(run_dir, tmp_path, horizons=[1, controller.n_max], repeats=3)
+    result = _json.loads((tmp_path / "export.json").read_text())
+    assert {"policy.jaxexport", "policy_batch.jaxexport"} <= set(result["files"])
+    assert result["max_abs_diff"]["policy.jaxexport"] == 0.0
+    assert result["max_abs_diff"]["policy_batch.jaxexport"] < 1e-5
+    assert result["runtime_loaded_training_modules"] == []
+    assert set(result["latency_us"]) == {"1", str(controller.n_max)}
+    assert all(v > 0 for row in result["latency_us"].values() for v in row.values())
+    assert "| N | controller |" in text and (tmp_path / "export.md").is_file()

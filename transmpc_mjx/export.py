@@ -9,11 +9,21 @@ symbolic batch dimension ``b`` (horizon then has shape (b,)).
 ``load_exported(path)`` needs only jax and numpy: it deserializes the artifact and returns a
 controller with the same input checks and padding as :class:`transmpc_mjx.Controller`. Run as
 ``python -m transmpc_mjx.export RUN_DIR OUT [--batch]``.
+
+``export_run(run_dir, out_dir)`` is the whole deployment check behind ``python -m eval export``:
+both artifacts, their agreement with the in-process controller, and the batch-1 latency for
+N = 1..N_max of the controller, of the artifact in this process and of the artifact in a fresh
+interpreter that imports only jax, numpy and this loader (:func:`runtime_latency`).
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
 from pathlib import Path
 
 import jax
@@ -44,6 +54,9 @@ def export_policy(source, out_file: str | Path, batch: bool = False,
     from transmpc_mjx.controller import Controller, load_controller
 
     controller = source if isinstance(source, Controller) else load_controller(source)
+    if not isinstance(controller, Controller):
+        raise ValueError(f"{controller.name}: only a single-network controller can be exported "
+                         f"(got {type(controller).__name__}; export one member's run folder)")
     policy, plant, n_max = controller.policy, controller.plant, controller.n_max
     params = jax.tree.map(jnp.asarray, controller.params)
 
@@ -109,6 +122,156 @@ def load_exported(out_file: str | Path) -> ExportedController:
         raise ValueError(f"{out_file} is not an exported policy (needs the file and {sidecar_path(out_file).name})")
     meta = json.loads(sidecar_path(out_file).read_text())
     return ExportedController(jax.export.deserialize(bytearray(out_file.read_bytes())), meta)
+
+
+# ------------------------------------------------------------------------------- latency
+# Modules a deployed runtime must not need (checked in the fresh interpreter of runtime_latency).
+TRAINING_MODULES = ("flax", "optax", "orbax", "mujoco", "casadi", "transmpc_mjx.training",
+                    "transmpc_mjx.policies.transmpc", "transmpc_mjx.plants.vehicle")
+
+
+def sample_problems(plant, n_max: int, horizons, count: int = 16, seed: int = 0) -> dict:
+    """``{N: (states (count, n_x), references (count, N, n_ref))}`` numpy float64 problems from the
+    plant's training distribution (seeded), the same for every timed controller."""
+    def one(key):
+        k_ref, k_state = jax.random.split(key)
+        table = plant.sample_training_reference(k_ref, n_max + 1)
+        return plant.sample_initial_state(k_state, table), table[1:]
+    problems = {}
+    for horizon in horizons:
+        keys = jax.random.split(jax.random.fold_in(jax.random.PRNGKey(seed), horizon), count)
+        states, references = jax.jit(jax.vmap(one))(keys)
+        problems[int(horizon)] = (np.asarray(states, float), np.asarray(references, float)[:, :horizon])
+    return problems
+
+
+def median_us(fn, arg_sets, repeats: int, warmup: int = 5) -> float:
+    """Median wall time of ``fn(*args)`` in microseconds (cycling through ``arg_sets``, result ready)."""
+    for i in range(warmup):
+        jax.block_until_ready(fn(*arg_sets[i % len(arg_sets)]))
+    times = []
+    for i in range(repeats):
+        start = time.perf_counter()
+        jax.block_until_ready(fn(*arg_sets[i % len(arg_sets)]))
+        times.append(time.perf_counter() - start)
+    return 1e6 * float(np.median(times))
+
+
+def measure_latency(ctrl, problems: dict, repeats: int = 200, warmup: int = 5) -> dict:
+    """Batch-1 latency of a controller per horizon: ``{N: {"call_us", "raw_us"?}}``.
+
+    ``call_us`` times the user's call (checks, padding, device call, copy back); for an
+    :class:`ExportedController`, ``raw_us`` times the artifact alone on device arrays.
+    """
+    result = {}
+    for horizon, (states, references) in problems.items():
+        pairs = list(zip(states, references))
+        row = {"call_us": median_us(ctrl, pairs, repeats, warmup)}
+        if isinstance(ctrl, ExportedController):
+            device = [tuple(jnp.asarray(a) for a in ctrl._padded(s, r)) for s, r in pairs]
+            device = [(x.astype(jnp.float32), r.astype(jnp.float32), jnp.int32(horizon)) for x, r in device]
+            row["raw_us"] = median_us(ctrl.raw, device, repeats, warmup)
+        result[int(horizon)] = row
+    return result
+
+
+def _runtime_main(artifact: str, problems_file: str, repeats: int, warmup: int) -> None:
+    """Body of the fresh interpreter of :func:`runtime_latency`: prints one JSON line."""
+    data = np.load(problems_file)
+    horizons = sorted({int(k.split("_")[1]) for k in data.files})
+    problems = {n: (data[f"states_{n}"], data[f"references_{n}"]) for n in horizons}
+    latency = measure_latency(load_exported(artifact), problems, repeats, warmup)
+    print(json.dumps({"latency": latency, "loaded": [m for m in TRAINING_MODULES if m in sys.modules],
+                      "jax_version": jax.__version__, "backend": jax.default_backend()}))
+
+
+def runtime_latency(artifact: str | Path, problems: dict, repeats: int = 200, warmup: int = 5,
+                    timeout: float = 1800.0) -> dict:
+    """:func:`measure_latency` of the artifact in a fresh CPU interpreter that imports only jax,
+    numpy and this loader: ``{"latency": {N: {"call_us", "raw_us"}}, "loaded": [training modules
+    that were imported (should be none)], ...}``."""
+    with tempfile.TemporaryDirectory() as folder:
+        problems_file = Path(folder) / "problems.npz"
+        np.savez(problems_file, **{f"{kind}_{n}": arrays[i] for n, arrays in problems.items()
+                                   for i, kind in enumerate(("states", "references"))})
+        script = (f"from transmpc_mjx.export import _runtime_main; "
+                  f"_runtime_main({str(artifact)!r}, {str(problems_file)!r}, {int(repeats)}, {int(warmup)})")
+        root = str(Path(__file__).resolve().parents[1])
+        env = {**os.environ, "JAX_PLATFORMS": "cpu",
+               "PYTHONPATH": os.pathsep.join([root, *filter(None, [os.environ.get("PYTHONPATH")])])}
+        done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env,
+                              cwd=folder, timeout=timeout)
+    if done.returncode != 0:
+        raise RuntimeError(f"the runtime latency interpreter failed:\n{done.stderr[-3000:]}")
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    result["latency"] = {int(n): row for n, row in result["latency"].items()}
+    return result
+
+
+# ------------------------------------------------------------------------------- export_run
+def export_run(run_dir: str | Path, out_dir: str | Path, platforms: tuple[str, ...] = DEFAULT_PLATFORMS,
+               horizons=None, repeats: int = 200, latency: bool = True, seed: int = 0) -> str:
+    """Export a run and check the artifacts; returns a Markdown report (also ``out_dir/export.md``).
+
+    Writes ``policy.jaxexport`` (batch 1) and ``policy_batch.jaxexport`` (leading batch dimension)
+    with their sidecars, and ``export.json``: the largest action difference of each artifact
+    against the in-process controller on seeded problems (0 for the batch-1 artifact: the same
+    XLA program), and, with ``latency``, the batch-1 latency per horizon (default 1..N_max) of the
+    controller, of the artifact in this process and in a fresh interpreter (CPU).
+    """
+    from transmpc_mjx.controller import load_controller
+
+    out_dir = Path(out_dir)
+    controller = load_controller(run_dir)
+    single = export_policy(controller, out_dir / "policy.jaxexport", platforms=platforms)
+    batch = export_policy(controller, out_dir / "policy_batch.jaxexport", batch=True, platforms=platforms)
+    horizons = sorted(horizons or range(1, controller.n_max + 1))
+    if controller.policy.fixed_horizon is not None:
+        horizons = [controller.policy.fixed_horizon]
+    problems = sample_problems(controller.plant, controller.n_max, horizons, seed=seed)
+    exported, exported_batch = load_exported(single), load_exported(batch)
+    single_diff = batch_diff = 0.0
+    for states, references in problems.values():
+        expected = np.stack([controller(s, r) for s, r in zip(states, references)])
+        single_diff = max(single_diff, float(np.abs(np.stack([exported(s, r) for s, r in zip(states, references)])
+                                                    - expected).max()))
+        batch_diff = max(batch_diff, float(np.abs(exported_batch(states, references) - expected).max()))
+    result = {"run_dir": str(run_dir), "controller": controller.name, "n_max": controller.n_max,
+              "platforms": list(platforms), "jax_version": jax.__version__,
+              "files": {p.name: p.stat().st_size for p in (single, batch, sidecar_path(single), sidecar_path(batch))},
+              "max_abs_diff": {"policy.jaxexport": single_diff, "policy_batch.jaxexport": batch_diff},
+              "problems_per_horizon": len(next(iter(problems.values()))[0]), "seed": seed}
+    lines = [f"## Export of `{controller.name}`", "",
+             f"Artifacts in `{out_dir}` for {', '.join(platforms)} (jax {jax.__version__}): "
+             + ", ".join(f"`{name}` {size / 1e3:.1f} kB" for name, size in result["files"].items()) + ".", "",
+             f"Largest |action difference| against the in-process controller over {len(horizons)} horizons x "
+             f"{result['problems_per_horizon']} seeded problems: batch-1 artifact {single_diff:.3g}, "
+             f"batch artifact {batch_diff:.3g}."]
+    if latency:
+        with jax.default_device(jax.devices("cpu")[0]):
+            cpu_controller = type(controller)(controller.policy, jax.device_put(controller.params, jax.devices("cpu")[0]),
+                                              controller.name)
+            in_process = measure_latency(cpu_controller, problems, repeats)
+            artifact = measure_latency(exported, problems, repeats)
+        runtime = runtime_latency(single, problems, repeats)
+        result["latency_us"] = {n: {"controller": in_process[n]["call_us"], "artifact": artifact[n]["call_us"],
+                                    "artifact_raw": artifact[n]["raw_us"], "runtime": runtime["latency"][n]["call_us"],
+                                    "runtime_raw": runtime["latency"][n]["raw_us"]} for n in horizons}
+        result["runtime_loaded_training_modules"] = runtime["loaded"]
+        result["repeats"] = repeats
+        lines += ["", f"Batch-1 latency on the CPU ({os.cpu_count()} cores), median of {repeats} calls, microseconds. "
+                  "*runtime*: a fresh interpreter importing only jax, numpy and the loader "
+                  f"(training modules it imported: {runtime['loaded'] or 'none'}); *raw*: the artifact alone on "
+                  "device arrays.", "",
+                  "| N | controller | artifact | artifact, raw | runtime | runtime, raw |",
+                  "| --- | --- | --- | --- | --- | --- |"]
+        lines += [f"| {n} | " + " | ".join(f"{v:.0f}" for v in row.values()) + " |"
+                  for n, row in result["latency_us"].items()]
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "export.json").write_text(json.dumps(result, indent=2))
+    text = "\n".join(lines)
+    (out_dir / "export.md").write_text(text + "\n")
+    return text
 
 
 def main(argv=None) -> None:

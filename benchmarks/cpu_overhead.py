@@ -1,0 +1,147 @@
+"""Where the batch-1 CPU latency goes: jax call overhead against XLA compute, per model size.
+
+For each size (random parameters; the cost of a fixed-shape program does not depend on their
+values) and N = N_max, in one process, median microseconds of:
+
+  noop           a jitted function of the same three inputs doing almost nothing: the floor of one
+                 jax call (dispatch, argument handling, output buffer)
+  jit_params     ``jax.jit(policy.apply)(params, x, R, N)``: parameters passed as a pytree per call
+  jit_closure    the jitted closure with the parameters compiled in (what Controller runs)
+  aot            the same closure compiled ahead of time (``jit(f).lower(...).compile()``), called
+  export_raw     the jax.export artifact (``jit(exported.call)``) on device arrays
+  controller     the user's call: input checks, padding, numpy -> device -> numpy
+  compute        XLA compute alone: K dependent applications in one ``lax.fori_loop``, / K
+
+(each also as the minimum over the repeats: on a shared machine the least disturbed call)
+
+and, in fresh interpreters, ``controller`` and ``compute`` again under each configuration of
+``--variants`` (XLA_FLAGS and jax options such as synchronous CPU dispatch), so their effect on
+the floor is measured in the same run.
+"""
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("JAX_PLATFORMS", "cpu")
+
+import json  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+
+import _common as c  # noqa: E402
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+# name -> (extra XLA_FLAGS, jax config updates) for the fresh-interpreter variants
+VARIANTS = {
+    "default": ("", {}),
+    "sync_dispatch": ("", {"jax_cpu_enable_async_dispatch": False}),
+    "one_thread": ("--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1", {}),
+    "sync_one_thread": ("--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1",
+                        {"jax_cpu_enable_async_dispatch": False}),
+}
+
+
+def build(d_embed: int, n_layers: int, n_max: int, n_heads: int):
+    from transmpc_mjx import Controller, get_plant, make_policy
+
+    plant = get_plant("vehicle")
+    policy = make_policy("transmpc", plant, n_max, d_embed=d_embed, n_heads=min(n_heads, d_embed // 8),
+                         d_ff=2 * d_embed if d_embed < 256 else 256, n_layers=n_layers)
+    params = policy.init(jax.random.PRNGKey(0))
+    return policy, params, Controller(policy, params)
+
+
+def compute_time(policy, params, device_args, repeats: int, k: int = 200) -> float:
+    """Seconds of one application inside a fori_loop of ``k`` dependent applications (state and
+    reference both carried and perturbed by the actions, so nothing can be hoisted out of the loop)."""
+    x0, reference0, horizon = device_args[0]
+
+    def loop(x, reference, horizon):
+        def body(_, carry):
+            x, reference = carry
+            change = 1e-9 * policy.apply(params, x, reference, horizon).sum()
+            return x + change, reference + change
+        return jax.lax.fori_loop(0, k, body, (x, reference))
+    compiled = jax.jit(loop).lower(x0, reference0, horizon).compile()
+    return c.median_time(compiled, [(x0, reference0, horizon)], max(5, repeats // 20), warmup=2)["median_s"] / k
+
+
+def measure(d_embed: int, n_layers: int, n_max: int, n_heads: int, repeats: int, full: bool) -> dict:
+    from transmpc_mjx.export import ExportedController, export_policy, load_exported, sample_problems
+    from transmpc_mjx.policies import count_parameters
+    import tempfile
+    from pathlib import Path
+
+    policy, params, controller = build(d_embed, n_layers, n_max, n_heads)
+    states, references = sample_problems(policy.plant, n_max, [n_max])[n_max]
+    pairs = list(zip(states, references))
+    device = [(jnp.asarray(s, jnp.float32), jnp.asarray(r, jnp.float32), jnp.int32(n_max)) for s, r in pairs]
+    row = {"d_embed": d_embed, "n_layers": n_layers, "parameters": count_parameters(params)}
+
+    def timed(name, fn, arg_sets):
+        timing = c.median_time(fn, arg_sets, repeats, warmup=5)
+        row[f"{name}_us"], row[f"{name}_min_us"] = 1e6 * timing["median_s"], 1e6 * timing["min_s"]
+    timed("controller", controller, pairs)
+    row["compute_us"] = 1e6 * compute_time(policy, params, device, repeats)
+    closure = lambda x, r, h: policy.apply(params, x, r, h)  # noqa: E731
+    jit_closure = jax.jit(closure)
+    timed("noop", jax.jit(lambda x, r, h: jnp.zeros((n_max, policy.plant.n_u)) + x[0] + r[0, 0] + h), device)
+    timed("jit_closure", jit_closure, device)
+    if full:
+        jit_params = jax.jit(policy.apply)
+        aot = jax.jit(closure).lower(*device[0]).compile()
+        with tempfile.TemporaryDirectory() as folder:
+            exported = load_exported(export_policy(controller, Path(folder) / "p.jaxexport", platforms=("cpu",)))
+        assert isinstance(exported, ExportedController)
+        for name, fn in (("jit_params", lambda *a: jit_params(params, *a)), ("aot", aot), ("export_raw", exported.raw)):
+            timed(name, fn, device)
+        np.testing.assert_array_equal(np.asarray(aot(*device[0])), np.asarray(jit_closure(*device[0])))
+    row["overhead_us"] = row["controller_us"] - row["compute_us"]
+    return row
+
+
+def fresh(variant: str, sizes, n_max: int, n_heads: int, repeats: int) -> list[dict]:
+    """``controller`` and ``compute`` per size in a fresh interpreter under ``variant``."""
+    flags, config = VARIANTS[variant]
+    env = {**os.environ, "XLA_FLAGS": f"{os.environ.get('XLA_FLAGS', '')} {flags}".strip(),
+           "JAX_PLATFORMS": "cpu"}
+    script = (f"import sys, json; sys.path.insert(0, {str(c.ROOT / 'benchmarks')!r}); import jax\n"
+              f"for k, v in {config!r}.items(): jax.config.update(k, v)\n"
+              f"import cpu_overhead as m\n"
+              f"print(json.dumps([m.measure(d, l, {n_max}, {n_heads}, {repeats}, False) for d, l in {sizes!r}]))")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=1800)
+    if done.returncode != 0:
+        return [{"variant": variant, "error": done.stderr.strip().splitlines()[-1][:200]}]
+    return [{"variant": variant, **row} for row in json.loads(done.stdout.strip().splitlines()[-1])]
+
+
+def main() -> None:
+    p = c.parser("cpu_overhead", __doc__.splitlines()[0])
+    p.add_argument("--sizes", default="16x1,32x1,32x2,64x1,64x2,256x3", help="d_embed x n_layers list")
+    p.add_argument("--n-max", type=int, default=20)
+    p.add_argument("--n-heads", type=int, default=4, help="heads (at most d_embed / 8)")
+    p.add_argument("--repeats", type=int, default=500)
+    p.add_argument("--variants", default=",".join(VARIANTS), help="fresh-interpreter variants ('' for none)")
+    args = c.parse(p, {"sizes": "16x1,32x1", "repeats": 50, "variants": "default,sync_dispatch"})
+    sizes = [tuple(int(v) for v in s.split("x")) for s in args.sizes.split(",") if s]
+    rows = []
+    for d_embed, n_layers in sizes:
+        rows.append(measure(d_embed, n_layers, args.n_max, args.n_heads, args.repeats, True))
+        print(rows[-1], flush=True)
+    variants = []
+    for variant in [v for v in args.variants.split(",") if v]:
+        variants += fresh(variant, sizes, args.n_max, args.n_heads, args.repeats)
+        print(variants[-1], flush=True)
+    c.print_table(rows, ["d_embed", "n_layers", "parameters", "noop_us", "jit_params_us", "jit_closure_us", "aot_us",
+                         "export_raw_us", "controller_us", "compute_us", "overhead_us"])
+    c.print_table(rows, ["d_embed", "n_layers", "noop_min_us", "jit_closure_min_us", "controller_min_us"])
+    c.print_table(variants, ["variant", "d_embed", "n_layers", "noop_us", "jit_closure_us", "controller_us",
+                             "controller_min_us", "compute_us", "overhead_us", "error"])
+    c.write_json(args.out, args, {"n_max": args.n_max, "load_average": os.getloadavg(), "in_process": rows,
+                                  "variants": variants})
+
+
+if __name__ == "__main__":
+    main()
