@@ -194,6 +194,7 @@ def runtime_latency(artifact: str | Path, problems: dict, repeats: int = 200, wa
         problems_file = Path(folder) / "problems.npz"
         np.savez(problems_file, **{f"{kind}_{n}": arrays[i] for n, arrays in problems.items()
                                    for i, kind in enumerate(("states", "references"))})
+        artifact = Path(artifact).resolve()  # the interpreter runs in the temporary folder
         script = (f"from transmpc_mjx.export import _runtime_main; "
                   f"_runtime_main({str(artifact)!r}, {str(problems_file)!r}, {int(repeats)}, {int(warmup)})")
         root = str(Path(__file__).resolve().parents[1])
