@@ -82,11 +82,13 @@ def _place_obstacles(rng: np.random.Generator, path: Path, reach: float) -> np.n
 def make_scenarios(n: int, seed: int = 0, n_steps: int = N_STEPS, n_rows: int | None = None) -> list[Scenario]:
     """``n`` seeded scenarios, straight and curved in turn, with obstacles placed on the path."""
     rng = np.random.default_rng(seed)
-    n_rows = n_rows or n_steps + 41
+    reach = n_steps * T * REFERENCE_SPEED
+    # short runs still get their obstacle 2-2.5 m ahead: the path must reach it
+    n_rows = max(n_rows or n_steps + 41, int(np.ceil(max(reach - 3.0, 2.5) / (REFERENCE_SPEED * T))) + 2)
     scenarios = []
     for i in range(n):
         path = _random_path(rng, f"{'straight' if i % 2 == 0 else 'curve'}-{i:03d}", n_rows)
-        obstacles = _place_obstacles(rng, path, n_steps * T * REFERENCE_SPEED)
+        obstacles = _place_obstacles(rng, path, reach)
         scenarios.append(Scenario(path.name, path, check_obstacles(obstacles, path.rows[0], path.name)))
     return scenarios
 
@@ -299,7 +301,7 @@ def study_plant(controllers: dict, plant: Plant | str | None = None) -> Plant:
 
 def run_obstacle_study(controllers: dict, n_scenarios: int = 100, seed: int = 0, out_dir=None,
                        horizon: int = 20, n_steps: int = N_STEPS, scenarios: list[Scenario] | None = None,
-                       n_plots: int = 2, plant: Plant | str | None = None) -> dict:
+                       n_plots: int = 2, plant: Plant | str | None = None, keep_trajectories: bool = False) -> dict:
     """Every controller on the same obstacle scenarios.
 
     Args:
@@ -312,7 +314,8 @@ def run_obstacle_study(controllers: dict, n_scenarios: int = 100, seed: int = 0,
       horizon: N; a controller with a smaller N_max runs at its N_max (recorded as ``horizon``).
     Returns:
       ``{"scenarios": [...], "summary": {name: totals}, "runs": {name: [per-scenario metrics]},
-      "figures": [...]}``.
+      "figures": [...]}``, plus ``"trajectories": {name: [Trajectory]}`` if ``keep_trajectories``
+      (not in the JSON).
     """
     plant = study_plant(controllers, plant)
     horizons = {name: min(horizon, getattr(c, "n_max", horizon)) for name, c in controllers.items()}
@@ -340,6 +343,8 @@ def run_obstacle_study(controllers: dict, n_scenarios: int = 100, seed: int = 0,
             plot_scenario(plant, sc, {name: runs[i] for name, runs in trajectories.items()}, file)
             result["figures"].append(str(file))
         (out_dir / "obstacles.json").write_text(json.dumps(result, indent=1))
+    if keep_trajectories:
+        result["trajectories"] = trajectories
     return result
 
 
