@@ -2,9 +2,9 @@
 
 The closed loop runs on the analytic model of the checkpoint's variant (``python -m eval
 obstacles`` does the same); the robot of ``mjcf/diffdrive.xml`` is then posed along the driven
-trajectory in a scene with the obstacles (grey cylinders), their safety circles (red discs of
-radius r + r_ego + r_safe), the reference path (green) and the trace driven so far (blue), and
-rendered offscreen. Needs an OpenGL context without a display (EGL):
+trajectory in a scene with the obstacles (grey cylinders), their safety margins (red discs of
+radius r + r_safe, which the robot's footprint circle of radius r_ego must not touch: l_c >= 0),
+the reference path (green) and the trace driven so far (blue), and rendered offscreen. Needs an OpenGL context without a display (EGL):
 
     MUJOCO_GL=egl python scripts/animate_diffdrive.py RUN [--scenario 0 --seed 0 | --path CSV --obstacles CSV]
 """
@@ -26,7 +26,7 @@ OBSTACLE_HEIGHT = 0.5  # m
 
 def build_scene(scenario) -> mujoco.MjModel:
     """``diffdrive.xml`` with the scenario's obstacles, safety circles and reference path added."""
-    from transmpc_mjx.plants.diffdrive import R_EGO, R_SAFE
+    from transmpc_mjx.plants.diffdrive import R_SAFE
 
     spec = mujoco.MjSpec.from_file(str(ROOT / "mjcf" / "diffdrive.xml"))
     spec.visual.global_.offwidth, spec.visual.global_.offheight = 1280, 720
@@ -36,7 +36,7 @@ def build_scene(scenario) -> mujoco.MjModel:
     for i, (ox, oy, r) in enumerate(scenario.obstacles):
         world.add_geom(name=f"obstacle_{i}", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[r, OBSTACLE_HEIGHT / 2, 0],
                        pos=[ox, oy, OBSTACLE_HEIGHT / 2], rgba=[0.35, 0.35, 0.38, 1])
-        world.add_geom(name=f"safety_{i}", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[r + R_EGO + R_SAFE, 0.002, 0],
+        world.add_geom(name=f"safety_{i}", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[r + R_SAFE, 0.002, 0],
                        pos=[ox, oy, 0.003], rgba=[0.9, 0.15, 0.1, 0.35])
     curve = scenario.path.curve[:: max(1, len(scenario.path.curve) // 150)]
     for i, (a, b) in enumerate(zip(curve[:-1], curve[1:])):
@@ -45,11 +45,15 @@ def build_scene(scenario) -> mujoco.MjModel:
     return spec.compile()
 
 
-def _add_sphere(scene: mujoco.MjvScene, position, radius: float, rgba) -> None:
+def _add_segment(scene: mujoco.MjvScene, a, b, width: float, rgba) -> None:
+    """A capsule from ``a`` to ``b`` (x, y) just above the floor, added to the rendered scene."""
     if scene.ngeom >= scene.maxgeom:
         return
-    mujoco.mjv_initGeom(scene.geoms[scene.ngeom], mujoco.mjtGeom.mjGEOM_SPHERE, np.array([radius, 0, 0]),
-                        np.asarray(position, float), np.eye(3).ravel(), np.asarray(rgba, np.float32))
+    geom = scene.geoms[scene.ngeom]
+    mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), np.eye(3).ravel(),
+                        np.asarray(rgba, np.float32))
+    mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, width, np.array([a[0], a[1], 0.012]),
+                         np.array([b[0], b[1], 0.012]))
     scene.ngeom += 1
 
 
@@ -67,8 +71,8 @@ def render_frames(model: mujoco.MjModel, states: np.ndarray, every: int, width: 
             ahead = 0.8 * np.array([np.cos(states[k, 2]), np.sin(states[k, 2])])  # show what comes
             camera.lookat[:] = [states[k, 0] + ahead[0], states[k, 1] + ahead[1], 0.1]
             renderer.update_scene(data, camera=camera)
-            for p in states[: k + 1: 2, :2]:
-                _add_sphere(renderer.scene, [p[0], p[1], 0.01], 0.015, [0.1, 0.35, 0.95, 1])
+            for a, b in zip(states[:k, :2], states[1:k + 1, :2]):
+                _add_segment(renderer.scene, a, b, 0.015, [0.1, 0.35, 0.95, 1])
             frames.append(renderer.render().copy())
     return frames
 

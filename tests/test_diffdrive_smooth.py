@@ -180,5 +180,5 @@ def test_animation_scene_holds_obstacles_and_safety_circles():
     model = animate.build_scene(scenario)
     for i, (ox, oy, r) in enumerate(scenario.obstacles):
         np.testing.assert_allclose(model.geom(f"obstacle_{i}").size[0], r)
-        np.testing.assert_allclose(model.geom(f"safety_{i}").size[0], r + diffdrive.R_EGO + diffdrive.R_SAFE)
+        np.testing.assert_allclose(model.geom(f"safety_{i}").size[0], r + diffdrive.R_SAFE)
         np.testing.assert_allclose(model.geom(f"safety_{i}").pos[:2], [ox, oy])
