@@ -59,7 +59,10 @@ def environment() -> dict:
     return {"date_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
             "command": " ".join([Path(sys.executable).name, *sys.argv]), "jax_version": jax.__version__,
             "backend": jax.default_backend(), "device_kind": device.device_kind, "n_devices": jax.device_count(),
-            "cpu": cpu_model(), "cpu_count": os.cpu_count(), "git_commit": commit}
+            "cpu": cpu_model(), "cpu_count": os.cpu_count(), "git_commit": commit,
+            "xla_flags": os.environ.get("XLA_FLAGS"),
+            "cpu_async_dispatch": jax.config.values.get("jax_cpu_enable_async_dispatch"),
+            "load_average": os.getloadavg() if hasattr(os, "getloadavg") else None}
 
 
 def write_json(path: Path, args: argparse.Namespace, results) -> None:

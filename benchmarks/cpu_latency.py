@@ -76,7 +76,8 @@ def ipopt_cold(plant, horizon: int, pairs, repeats: int) -> float:
     return c.median_time(call, pairs, repeats, warmup=2)["median_s"]
 
 
-def latency_rows(controller, exported, artifact, ipopt: str, horizons, repeats: int, ipopt_calls: int) -> list[dict]:
+def latency_rows(controller, exported, artifact, ipopt: str, horizons, repeats: int, ipopt_calls: int,
+                 jax_config: dict) -> list[dict]:
     from transmpc_mjx.export import runtime_latency, sample_problems
 
     jit_params = jax.jit(controller.policy.apply)
@@ -100,7 +101,7 @@ def latency_rows(controller, exported, artifact, ipopt: str, horizons, repeats: 
             row[f"{name}_us"] = 1e6 * c.median_time(fn, args, repeats, warmup=3)["median_s"]
         rows.append(row)
         print(row, flush=True)
-    runtime = runtime_latency(artifact, inputs, repeats, warmup=3)
+    runtime = runtime_latency(artifact, inputs, repeats, warmup=3, jax_config=jax_config)
     for row in rows:
         row["runtime_us"] = runtime["latency"][row["N"]]["call_us"]
         row["runtime_raw_us"] = runtime["latency"][row["N"]]["raw_us"]
@@ -137,9 +138,19 @@ def main() -> None:
     p.add_argument("--ipopt-calls", type=int, default=40, help="timed IPOPT calls per N")
     p.add_argument("--no-ipopt", action="store_true", help="same as --ipopt none")
     p.add_argument("--horizons", help="comma list of N (default 1..N_max)")
+    p.add_argument("--sync-dispatch", action="store_true",
+                   help="run jax CPU computations inline (jax_cpu_enable_async_dispatch=False)")
+    p.add_argument("--one-thread", action="store_true",
+                   help="XLA CPU without its intra-op thread pool (XLA_FLAGS, set before the backend starts)")
     p.add_argument("--sweep", default="32x1,64x1,64x2,128x2,128x3,256x3",
                    help="d_embed x n_layers sizes for the latency/size sweep ('' for none)")
     args = c.parse(p, {"preset": "tiny", "repeats": 20, "ipopt_calls": 5, "sweep": "16x1,32x1"})
+    jax_config = {"jax_cpu_enable_async_dispatch": False} if args.sync_dispatch else {}
+    for name, value in jax_config.items():  # before the first computation creates the CPU client
+        jax.config.update(name, value)
+    if args.one_thread:
+        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "")
+                                   + " --xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1").strip()
     from transmpc_mjx import Controller, load_controller
     from transmpc_mjx.export import export_policy, load_exported
 
@@ -160,7 +171,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as folder:
         artifact = export_policy(controller, Path(folder) / "policy.jaxexport", platforms=("cpu",))
         exported = load_exported(artifact)
-        rows, loaded = latency_rows(controller, exported, artifact, ipopt, horizons, args.repeats, args.ipopt_calls)
+        rows, loaded = latency_rows(controller, exported, artifact, ipopt, horizons, args.repeats, args.ipopt_calls,
+                                    jax_config)
     sizes = [tuple(int(v) for v in s.split("x")) for s in args.sweep.split(",") if s]
     sweep = size_sweep(controller.plant, n_max, sizes, args.repeats)
     columns = ["N", "controller_us", "controller_raw_us", "export_us", "export_raw_us", "runtime_us", "runtime_raw_us"]

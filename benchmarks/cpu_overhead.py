@@ -10,11 +10,14 @@ values) and N = N_max, in one process, median microseconds of:
   aot            the same closure compiled ahead of time (``jit(f).lower(...).compile()``), called
   export_raw     the jax.export artifact (``jit(exported.call)``) on device arrays
   controller     the user's call: input checks, padding, numpy -> device -> numpy
+  checks_pad     the host part of that call alone (checks, padding, casts)
+  jit_closure_numpy  the closure on numpy inputs with the output copied back to numpy
   compute        XLA compute alone: K dependent applications in one ``lax.fori_loop``, / K
 
 (each also as the minimum over the repeats: on a shared machine the least disturbed call)
 
-and, in fresh interpreters, ``controller`` and ``compute`` again under each configuration of
+The variants are timed in alternating blocks of consecutive calls. In fresh interpreters, the same minus the
+full-only ones (jit_params, aot, export_raw) again under each configuration of
 ``--variants`` (XLA_FLAGS and jax options such as synchronous CPU dispatch), so their effect on
 the floor is measured in the same run.
 """
@@ -27,6 +30,7 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 import json  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
+import time  # noqa: E402
 
 import _common as c  # noqa: E402
 import jax  # noqa: E402
@@ -68,6 +72,24 @@ def compute_time(policy, params, device_args, repeats: int, k: int = 200) -> flo
     return c.median_time(compiled, [(x0, reference0, horizon)], max(5, repeats // 20), warmup=2)["median_s"] / k
 
 
+def interleaved(timed: dict, repeats: int, blocks: int = 5, warmup: int = 5) -> dict:
+    """Median and min seconds of each ``name: (fn, arg_sets)``, timed in ``blocks`` rounds of
+    ``repeats / blocks`` consecutive calls of each variant in turn: a variant runs warm as in
+    deployment (calls of different programs one after another are slower: caches), and a change
+    of machine load touches every variant alike."""
+    for fn, arg_sets in timed.values():
+        for i in range(warmup):
+            jax.block_until_ready(fn(*arg_sets[i % len(arg_sets)]))
+    times = {name: [] for name in timed}
+    for _ in range(blocks):
+        for name, (fn, arg_sets) in timed.items():
+            for i in range(max(1, repeats // blocks)):
+                start = time.perf_counter()
+                jax.block_until_ready(fn(*arg_sets[i % len(arg_sets)]))
+                times[name].append(time.perf_counter() - start)
+    return {name: {"median_s": float(np.median(t)), "min_s": float(np.min(t))} for name, t in times.items()}
+
+
 def measure(d_embed: int, n_layers: int, n_max: int, n_heads: int, repeats: int, full: bool) -> dict:
     from transmpc_mjx.export import ExportedController, export_policy, load_exported, sample_problems
     from transmpc_mjx.policies import count_parameters
@@ -79,25 +101,34 @@ def measure(d_embed: int, n_layers: int, n_max: int, n_heads: int, repeats: int,
     pairs = list(zip(states, references))
     device = [(jnp.asarray(s, jnp.float32), jnp.asarray(r, jnp.float32), jnp.int32(n_max)) for s, r in pairs]
     row = {"d_embed": d_embed, "n_layers": n_layers, "parameters": count_parameters(params)}
-
-    def timed(name, fn, arg_sets):
-        timing = c.median_time(fn, arg_sets, repeats, warmup=5)
-        row[f"{name}_us"], row[f"{name}_min_us"] = 1e6 * timing["median_s"], 1e6 * timing["min_s"]
-    timed("controller", controller, pairs)
-    row["compute_us"] = 1e6 * compute_time(policy, params, device, repeats)
     closure = lambda x, r, h: policy.apply(params, x, r, h)  # noqa: E731
     jit_closure = jax.jit(closure)
-    timed("noop", jax.jit(lambda x, r, h: jnp.zeros((n_max, policy.plant.n_u)) + x[0] + r[0, 0] + h), device)
-    timed("jit_closure", jit_closure, device)
+    # the pieces of the controller's wrapper: host checks and padding, numpy in and out
+    from transmpc_mjx.controller import check_inputs
+
+    plant = policy.plant
+
+    def checks(state, reference):
+        state, reference = check_inputs(state, reference, plant.n_x, plant.n_ref, n_max, policy.fixed_horizon)
+        tail = np.repeat(reference[-1:], n_max - reference.shape[0], axis=0)
+        return state.astype(np.float32), np.concatenate([reference, tail]).astype(np.float32)
+    host = [(*checks(s, r), np.int32(n_max)) for s, r in pairs]
+    timed = {"controller": (controller, pairs),
+             "noop": (jax.jit(lambda x, r, h: jnp.zeros((n_max, plant.n_u)) + x[0] + r[0, 0] + h), device),
+             "jit_closure": (jit_closure, device), "checks_pad": (checks, pairs),
+             "jit_closure_numpy": (lambda *a: np.asarray(jit_closure(*a)).astype(float), host)}
     if full:
         jit_params = jax.jit(policy.apply)
         aot = jax.jit(closure).lower(*device[0]).compile()
         with tempfile.TemporaryDirectory() as folder:
             exported = load_exported(export_policy(controller, Path(folder) / "p.jaxexport", platforms=("cpu",)))
         assert isinstance(exported, ExportedController)
-        for name, fn in (("jit_params", lambda *a: jit_params(params, *a)), ("aot", aot), ("export_raw", exported.raw)):
-            timed(name, fn, device)
+        timed.update(jit_params=(lambda *a: jit_params(params, *a), device), aot=(aot, device),
+                     export_raw=(exported.raw, device))
         np.testing.assert_array_equal(np.asarray(aot(*device[0])), np.asarray(jit_closure(*device[0])))
+    for name, timing in interleaved(timed, repeats).items():
+        row[f"{name}_us"], row[f"{name}_min_us"] = 1e6 * timing["median_s"], 1e6 * timing["min_s"]
+    row["compute_us"] = 1e6 * compute_time(policy, params, device, repeats)
     row["overhead_us"] = row["controller_us"] - row["compute_us"]
     return row
 
@@ -136,8 +167,10 @@ def main() -> None:
         print(variants[-1], flush=True)
     c.print_table(rows, ["d_embed", "n_layers", "parameters", "noop_us", "jit_params_us", "jit_closure_us", "aot_us",
                          "export_raw_us", "controller_us", "compute_us", "overhead_us"])
-    c.print_table(rows, ["d_embed", "n_layers", "noop_min_us", "jit_closure_min_us", "controller_min_us"])
-    c.print_table(variants, ["variant", "d_embed", "n_layers", "noop_us", "jit_closure_us", "controller_us",
+    c.print_table(rows, ["d_embed", "n_layers", "noop_min_us", "jit_closure_min_us", "checks_pad_us",
+                         "jit_closure_numpy_us", "controller_min_us"])
+    c.print_table(variants, ["variant", "d_embed", "n_layers", "noop_us", "jit_closure_us", "checks_pad_us",
+                             "jit_closure_numpy_us", "controller_us",
                              "controller_min_us", "compute_us", "overhead_us", "error"])
     c.write_json(args.out, args, {"n_max": args.n_max, "load_average": os.getloadavg(), "in_process": rows,
                                   "variants": variants})

@@ -175,8 +175,10 @@ def measure_latency(ctrl, problems: dict, repeats: int = 200, warmup: int = 5) -
     return result
 
 
-def _runtime_main(artifact: str, problems_file: str, repeats: int, warmup: int) -> None:
+def _runtime_main(artifact: str, problems_file: str, repeats: int, warmup: int, jax_config=None) -> None:
     """Body of the fresh interpreter of :func:`runtime_latency`: prints one JSON line."""
+    for name, value in (jax_config or {}).items():
+        jax.config.update(name, value)
     data = np.load(problems_file)
     horizons = sorted({int(k.split("_")[1]) for k in data.files})
     problems = {n: (data[f"states_{n}"], data[f"references_{n}"]) for n in horizons}
@@ -186,17 +188,19 @@ def _runtime_main(artifact: str, problems_file: str, repeats: int, warmup: int) 
 
 
 def runtime_latency(artifact: str | Path, problems: dict, repeats: int = 200, warmup: int = 5,
-                    timeout: float = 1800.0) -> dict:
+                    timeout: float = 1800.0, jax_config: dict | None = None) -> dict:
     """:func:`measure_latency` of the artifact in a fresh CPU interpreter that imports only jax,
     numpy and this loader: ``{"latency": {N: {"call_us", "raw_us"}}, "loaded": [training modules
-    that were imported (should be none)], ...}``."""
+    that were imported (should be none)], ...}``. ``jax_config`` options (e.g.
+    ``{"jax_cpu_enable_async_dispatch": False}``) are set there first; XLA_FLAGS is inherited."""
     with tempfile.TemporaryDirectory() as folder:
         problems_file = Path(folder) / "problems.npz"
         np.savez(problems_file, **{f"{kind}_{n}": arrays[i] for n, arrays in problems.items()
                                    for i, kind in enumerate(("states", "references"))})
         artifact = Path(artifact).resolve()  # the interpreter runs in the temporary folder
         script = (f"from transmpc_mjx.export import _runtime_main; "
-                  f"_runtime_main({str(artifact)!r}, {str(problems_file)!r}, {int(repeats)}, {int(warmup)})")
+                  f"_runtime_main({str(artifact)!r}, {str(problems_file)!r}, {int(repeats)}, {int(warmup)}, "
+                  f"{dict(jax_config or {})!r})")
         root = str(Path(__file__).resolve().parents[1])
         env = {**os.environ, "JAX_PLATFORMS": "cpu",
                "PYTHONPATH": os.pathsep.join([root, *filter(None, [os.environ.get("PYTHONPATH")])])}
