@@ -33,6 +33,28 @@ def parser(name: str, description: str) -> argparse.ArgumentParser:
     return p
 
 
+ONE_THREAD_FLAGS = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+
+
+def add_cpu_options(p: argparse.ArgumentParser) -> None:
+    """--sync-dispatch and --one-thread: the batch-1 CPU settings that cpu_overhead.py measures."""
+    p.add_argument("--sync-dispatch", action="store_true",
+                   help="run jax CPU computations inline (jax_cpu_enable_async_dispatch=False)")
+    p.add_argument("--one-thread", action="store_true",
+                   help="XLA CPU without its intra-op thread pool (XLA_FLAGS, set before the backend starts)")
+
+
+def apply_cpu_options(args: argparse.Namespace) -> dict:
+    """Apply :func:`add_cpu_options`'s flags; call before the first jax computation. Returns the
+    jax config options set (for fresh interpreters, which inherit XLA_FLAGS)."""
+    config = {"jax_cpu_enable_async_dispatch": False} if args.sync_dispatch else {}
+    for name, value in config.items():
+        jax.config.update(name, value)
+    if args.one_thread:
+        os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {ONE_THREAD_FLAGS}".strip()
+    return config
+
+
 def cpu_model() -> str:
     """The CPU's model name from /proc/cpuinfo (Linux), else what ``platform`` knows."""
     cpuinfo = Path("/proc/cpuinfo")
@@ -205,6 +227,15 @@ def build_policy(preset: str, plant: str = "vehicle", dynamics: str = "analytic"
     config = preset_config(preset, plant=plant, dynamics=dynamics, **overrides)
     policy = make_policy(config.policy, get_plant(config.plant, config.dynamics), config.n_max, **config.model)
     return config, policy, policy.init(jax.random.PRNGKey(seed))
+
+
+def perturbed(params, seed: int = 5, scale: float = 0.02):
+    """``params`` plus Gaussian noise on every leaf. Fresh initialisations have zero biases and unit
+    LayerNorm scales, which XLA folds away when the parameters are compiled in as constants (a
+    fresh default-size controller then runs ~40% faster than a trained one): time these instead."""
+    leaves, tree = jax.tree.flatten(params)
+    keys = jax.random.split(jax.random.PRNGKey(seed), len(leaves))
+    return jax.tree.unflatten(tree, [x + scale * jax.random.normal(k, x.shape, x.dtype) for x, k in zip(leaves, keys)])
 
 
 def random_problems(plant, n_max: int, count: int, seed: int):

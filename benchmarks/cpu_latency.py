@@ -122,7 +122,7 @@ def size_sweep(plant, n_max: int, sizes: list[tuple[int, int]], repeats: int) ->
     for d_embed, n_layers in sizes:
         policy = make_policy("transmpc", plant, n_max, d_embed=d_embed, n_heads=min(4, max(1, d_embed // 8)),
                              d_ff=2 * d_embed, n_layers=n_layers)
-        params = policy.init(jax.random.PRNGKey(0))
+        params = c.perturbed(policy.init(jax.random.PRNGKey(0)))  # see _common.perturbed
         latency = c.median_time(Controller(policy, params), pairs, repeats, warmup=3)["median_s"]
         rows.append({"d_embed": d_embed, "n_layers": n_layers, "d_ff": 2 * d_embed,
                      "parameters": count_parameters(params), "controller_us": 1e6 * latency})
@@ -138,19 +138,11 @@ def main() -> None:
     p.add_argument("--ipopt-calls", type=int, default=40, help="timed IPOPT calls per N")
     p.add_argument("--no-ipopt", action="store_true", help="same as --ipopt none")
     p.add_argument("--horizons", help="comma list of N (default 1..N_max)")
-    p.add_argument("--sync-dispatch", action="store_true",
-                   help="run jax CPU computations inline (jax_cpu_enable_async_dispatch=False)")
-    p.add_argument("--one-thread", action="store_true",
-                   help="XLA CPU without its intra-op thread pool (XLA_FLAGS, set before the backend starts)")
+    c.add_cpu_options(p)
     p.add_argument("--sweep", default="32x1,64x1,64x2,128x2,128x3,256x3",
                    help="d_embed x n_layers sizes for the latency/size sweep ('' for none)")
     args = c.parse(p, {"preset": "tiny", "repeats": 20, "ipopt_calls": 5, "sweep": "16x1,32x1"})
-    jax_config = {"jax_cpu_enable_async_dispatch": False} if args.sync_dispatch else {}
-    for name, value in jax_config.items():  # before the first computation creates the CPU client
-        jax.config.update(name, value)
-    if args.one_thread:
-        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "")
-                                   + " --xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1").strip()
+    jax_config = c.apply_cpu_options(args)
     from transmpc_mjx import Controller, load_controller
     from transmpc_mjx.export import export_policy, load_exported
 
@@ -158,7 +150,7 @@ def main() -> None:
         controller = load_controller(args.run_dir)
     else:
         _, policy, params = c.build_policy(args.preset)
-        controller = Controller(policy, params, name=f"random-{args.preset}")
+        controller = Controller(policy, c.perturbed(params), name=f"random-{args.preset}")
     ipopt = "none" if args.no_ipopt or (args.ipopt != "none" and not ipopt_available()) else args.ipopt
     n_max = controller.n_max
     if args.horizons:

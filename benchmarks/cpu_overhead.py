@@ -1,7 +1,7 @@
 """Where the batch-1 CPU latency goes: jax call overhead against XLA compute, per model size.
 
-For each size (random parameters; the cost of a fixed-shape program does not depend on their
-values) and N = N_max, in one process, median microseconds of:
+For each size (random parameters, perturbed so that no zero bias or unit scale can be folded
+away: beyond that the cost of a fixed-shape program does not depend on their values) and N = N_max, in one process, median microseconds of:
 
   noop           a jitted function of the same three inputs doing almost nothing: the floor of one
                  jax call (dispatch, argument handling, output buffer)
@@ -53,7 +53,7 @@ def build(d_embed: int, n_layers: int, n_max: int, n_heads: int):
     plant = get_plant("vehicle")
     policy = make_policy("transmpc", plant, n_max, d_embed=d_embed, n_heads=min(n_heads, d_embed // 8),
                          d_ff=2 * d_embed if d_embed < 256 else 256, n_layers=n_layers)
-    params = policy.init(jax.random.PRNGKey(0))
+    params = c.perturbed(policy.init(jax.random.PRNGKey(0)))  # no zero biases for XLA to fold away
     return policy, params, Controller(policy, params)
 
 

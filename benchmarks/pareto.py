@@ -84,7 +84,9 @@ def main() -> None:
     p.add_argument("--repeats", type=int, default=300, help="timed calls per learned controller")
     p.add_argument("--ipopt-calls", type=int, default=60, help="timed IPOPT calls (closed loop on sine)")
     p.add_argument("--png", type=Path, help="write the plot here (e.g. docs/img/pareto.png)")
+    c.add_cpu_options(p)
     args = c.parse(p, {"steps": 40, "repeats": 30, "ipopt_calls": 8})
+    c.apply_cpu_options(args)
     from transmpc_mjx import load_controller
     from transmpc_mjx.evaluation.closed_loop_study import run_closed_loop
     from transmpc_mjx.mpc import IpoptMPC
@@ -125,9 +127,10 @@ def main() -> None:
     print(f"IPOPT: {ipopt['latency_us']:.0f} us, J {ipopt['J']}; load average at start {load}")
     if args.png:
         env = c.environment()
+        mode = ", ".join(m for m, on in (("sync dispatch", args.sync_dispatch), ("one thread", args.one_thread)) if on)
         plot(points, ipopt, args.horizon, args.png,
-             f"{env['cpu']} ({env['cpu_count']} cores), jax {env['jax_version']}, {env['date_utc'][:10]}; "
-             f"paths {', '.join(args.paths)}, {args.steps} steps")
+             f"{env['cpu']} ({env['cpu_count']} cores), jax {env['jax_version']}{', ' + mode if mode else ''}, "
+             f"{env['date_utc'][:10]}; paths {', '.join(args.paths)}, {args.steps} steps")
     c.write_json(args.out, args, {"horizon": args.horizon, "paths": args.paths, "steps": args.steps,
                                   "load_average_at_start": load, "ipopt": ipopt, "runs": points})
 
