@@ -83,7 +83,7 @@ def environment() -> dict:
             "backend": jax.default_backend(), "device_kind": device.device_kind, "n_devices": jax.device_count(),
             "cpu": cpu_model(), "cpu_count": os.cpu_count(), "git_commit": commit,
             "xla_flags": os.environ.get("XLA_FLAGS"),
-            "cpu_async_dispatch": jax.config.values.get("jax_cpu_enable_async_dispatch"),
+            "cpu_async_dispatch": getattr(jax.config, "values", {}).get("jax_cpu_enable_async_dispatch"),
             "load_average": os.getloadavg() if hasattr(os, "getloadavg") else None}
 
 
