@@ -47,6 +47,7 @@ def front(points: list[dict]) -> list[str]:
 
 def plot(points: list[dict], ipopt: dict, horizon: int, out: Path, title: str) -> None:
     import matplotlib
+    import matplotlib.ticker
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -63,10 +64,13 @@ def plot(points: list[dict], ipopt: dict, horizon: int, out: Path, title: str) -
     ax.axhline(1.02, color="C1", ls=":", lw=1, label="J within 2% of IPOPT")
     ax.set_xscale("log")
     ax.set_yscale("log")
+    ax.yaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+    ax.yaxis.set_minor_formatter(matplotlib.ticker.ScalarFormatter())
+    ax.margins(x=0.2, y=0.15)
     ax.set_xlabel(f"CPU latency per control sequence at batch 1, N = {horizon} (us)")
     ax.set_ylabel("closed-loop J / J_IPOPT (mean over paths)")
     ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=8, loc="upper right")
+    ax.legend(fontsize=8, loc="best")
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
