@@ -234,38 +234,23 @@ def _obstacles_arguments(p):
 # One entry per sub-command: adding one here (help, its arguments, its run function) extends the CLI.
 # ----------------------------------------------------------------------------------------- export
 def run_export(args, out: Path) -> str:
-    import numpy as np
+    from transmpc_mjx.export import export_run
 
-    from transmpc_mjx.controller import HorizonSet
-    from transmpc_mjx.export import export_policy, load_exported
-    from transmpc_mjx.references import resolve_path
-
-    rows = []
-    for name, controller in _learned_or_fail(args).items():
-        if isinstance(controller, HorizonSet):
-            raise ValueError(f"{name}: a horizon set exports member by member (give its N<n> folders)")
-        artifact = export_policy(controller, out / f"{name}.stablehlo", batch=args.batch,
-                                 platforms=tuple(args.platforms.split(",")))
-        exported, plant = load_exported(artifact), controller.plant
-        table = plant.reference_from_path(resolve_path("sine", 2 * controller.n_max + 2, plant.dt),
-                                          2 * controller.n_max + 2)
-        state, horizon = plant.initial_state(table[0]), controller.policy.fixed_horizon or controller.n_max
-        reference = table[1: 1 + horizon]
-        actions = exported(state[None], reference[None])[0] if args.batch else exported(state, reference)
-        difference = float(np.max(np.abs(actions - controller(state, reference))))
-        rows.append(f"| {name} | `{artifact}` | {artifact.stat().st_size:,} | {difference:.3g} |")
-    header = ("## Exported policies\n\nStableHLO (jax.export) for platforms " + args.platforms
-              + "; loaded back with `transmpc_mjx.export.load_exported` and called on the `sine` start at "
-              "N = N_max (the single-state artifact is the controller's own XLA program: difference 0; a batch\n"
-              "artifact is a different program, equal to float32 rounding).\n\n"
-              "| controller | artifact | bytes | max abs action difference to the controller |\n|---|---|---|---|\n")
-    return header + "\n".join(rows)
+    if not args.checkpoint:
+        raise ValueError("export needs at least one --checkpoint run folder")
+    sections = []
+    for run in args.checkpoint:
+        if (Path(run) / "horizon_set.json").is_file():
+            raise ValueError(f"{run}: a horizon set exports member by member (give its N<n> folders)")
+        target = out / Path(run).name if len(args.checkpoint) > 1 else out
+        sections.append(export_run(run, target, platforms=tuple(args.platforms.split(",")), latency=not args.no_latency))
+    return "\n\n".join(sections)
 
 
 def _export_arguments(p):
     from transmpc_mjx.export import DEFAULT_PLATFORMS
 
-    p.add_argument("--batch", action="store_true", help="batch-polymorphic artifacts (leading dimension b)")
+    p.add_argument("--no-latency", action="store_true", help="skip the batch-1 latency of the artifacts")
     p.add_argument("--platforms", default=",".join(DEFAULT_PLATFORMS), help="comma-separated backends, e.g. cpu,cuda")
 
 

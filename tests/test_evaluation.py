@@ -191,8 +191,10 @@ def test_cli_closed_loop_on_the_contact_twin(tiny_run, tmp_path, capsys):
 
 def test_cli_export_writes_artifacts_that_reproduce_the_controller(tiny_run, tmp_path, capsys):
     run_dir, _ = tiny_run
-    code, out, _ = run_cli(capsys, "export", "--checkpoint", run_dir, "--platforms", "cpu", "--out", tmp_path)
+    code, out, _ = run_cli(capsys, "export", "--checkpoint", run_dir, "--platforms", "cpu", "--no-latency",
+                           "--out", tmp_path)
     assert code == 0, out
-    assert (tmp_path / f"{run_dir.name}.stablehlo").is_file() and (tmp_path / f"{run_dir.name}.stablehlo.json").is_file()
-    row = next(line for line in out.splitlines() if line.startswith(f"| {run_dir.name} "))
-    assert row.rstrip(" |").endswith("| 0")  # the same XLA program: bit-exact
+    assert (tmp_path / "policy.jaxexport").is_file() and (tmp_path / "policy.jaxexport.json").is_file()
+    result = json.loads((tmp_path / "export.json").read_text())
+    assert result["max_abs_diff"]["policy.jaxexport"] == 0.0  # the controller's own XLA program: bit-exact
+    assert result["max_abs_diff"]["policy_batch.jaxexport"] < 1e-5
