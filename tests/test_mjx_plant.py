@@ -5,12 +5,16 @@ trajectory and gradient of the N-step cost) and every test reads its results.
 """
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from benchmarks.mjx_vs_analytic import ode_rollout, smooth_inputs
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))  # scripts import their _common
+from mjx_vs_analytic import ode_rollout, smooth_inputs  # noqa: E402
 from transmpc_mjx.cost import rollout_cost
 from transmpc_mjx.plants import get_plant, list_plants
 
