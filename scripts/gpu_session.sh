@@ -42,7 +42,7 @@ if [ "$MODE" = start ]; then
   nvidia-smi --query-gpu=name,memory.total,clocks.max.sm --format=csv
   if [ -z "${NO_BENCH:-}" ]; then
     mkdir -p "$OUT/bench"
-    OUT="$OUT/bench" ONLY=${BENCH_FIRST:-"ceilings train_analytic batch"} BUDGET=150 timeout 200 bash scripts/gpu_bench.sh 2>&1 | tail -n 80
+    OUT="$OUT/bench" ONLY=${BENCH_FIRST:-"ceilings train_analytic batch"} BUDGET=${BENCH_BUDGET:-150} timeout $(( ${BENCH_BUDGET:-150} + 50 )) bash scripts/gpu_bench.sh 2>&1 | tail -n 80
   fi
   # MPS lets the lanes' kernels share the card instead of time-slicing it; without it they still run.
   if nvidia-cuda-mps-control -d 2>/dev/null; then
