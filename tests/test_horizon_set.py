@@ -40,6 +40,8 @@ def test_loaded_set_dispatches_by_horizon(mlp_set):
         np.testing.assert_array_equal(controller(state, reference[:n]), member(state, reference[:n]))
     with pytest.raises(ValueError, match=r"horizons \[3, 6\] only, got N = 4"):
         controller(state, reference[:4])
+    with pytest.raises(ValueError, match=r"reference must have shape \(N, 4\)"):
+        controller(state, reference[0])
 
 
 def test_closed_loop_runs_each_member_at_its_horizon(mlp_set):

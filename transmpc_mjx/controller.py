@@ -92,7 +92,9 @@ class HorizonSet:
         return self.members[horizon]
 
     def __call__(self, state, reference) -> np.ndarray:
-        return self.at(np.shape(reference)[0] if np.ndim(reference) == 2 else -1)(state, reference)
+        if np.ndim(reference) != 2:  # any member names the shape problem
+            return self.members[self.horizons[0]](state, reference)
+        return self.at(np.shape(reference)[0])(state, reference)
 
 
 LEARNED = (Controller, HorizonSet)
