@@ -235,12 +235,13 @@ def _obstacles_arguments(p):
 # ----------------------------------------------------------------------------------------- export
 def run_export(args, out: Path) -> str:
     from transmpc_mjx.export import export_run
+    from transmpc_mjx.training.horizon_set import MANIFEST
 
     if not args.checkpoint:
         raise ValueError("export needs at least one --checkpoint run folder")
     sections = []
     for run in args.checkpoint:
-        if (Path(run) / "horizon_set.json").is_file():
+        if (Path(run) / MANIFEST).is_file():
             raise ValueError(f"{run}: a horizon set exports member by member (give its N<n> folders)")
         target = out / Path(run).name if len(args.checkpoint) > 1 else out
         sections.append(export_run(run, target, platforms=tuple(args.platforms.split(",")), latency=not args.no_latency))

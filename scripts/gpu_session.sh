@@ -29,7 +29,7 @@ lane() {  # lane NUMBER DEADLINE_EPOCH: run this lane's jobs in order
 }
 
 pack() {
-  (cd $RUNS && tar czf "$OUT/runs.tgz" --exclude=train_state --exclude='*/N*/train_state' \
+  (cd $RUNS && tar czf "$OUT/runs.tgz" --exclude=train_state \
      $(ls -d */ *.txt *.skipped *.done 2>/dev/null)) 2>&1 | tail -2
   ls -la $RUNS; tail -n 3 $RUNS/*.txt 2>/dev/null | tail -n 60; nvidia-smi --query-gpu=memory.used,utilization.gpu --format=csv 2>/dev/null
 }

@@ -8,6 +8,8 @@ Transformer's encoder block) matches the Transformer's parameter count.
 """
 from __future__ import annotations
 
+from functools import partial
+
 import flax.linen as nn
 
 from transmpc_mjx.policies.bidirectional import bidirectional
@@ -32,19 +34,9 @@ class BiGRU(nn.Module):
         return bidirectional(GRU(self.hidden, name="forward"), GRU(self.hidden, name="backward"), tokens, length)
 
 
-class MPCBiGRU(SequencePolicy):
-    """Bidirectional-GRU policy; ``hidden`` is the GRU state size of each direction."""
-
-    hidden: int = 256
-    feed_forward: bool = True
-
-    def mixer(self, name):
-        return BiGRU(self.hidden, name=name)
-
-
 def build(plant, n_max, d_embed=256, d_ff=256, gru_layers=1, **_other_architectures):
     """Sizes: ``d_embed`` (token width and GRU hidden size), ``d_ff`` (feed-forward and decoder
     width), ``gru_layers``; keys of other architectures (n_heads, n_layers, ...) are ignored."""
     del n_max  # no parameter depends on it
-    return MPCBiGRU(n_u=plant.n_u, u_low=plant.u_low, u_high=plant.u_high, d_embed=d_embed, d_ff=d_ff,
-                    n_layers=gru_layers, hidden=d_embed)
+    return SequencePolicy(n_u=plant.n_u, u_low=plant.u_low, u_high=plant.u_high, d_embed=d_embed, d_ff=d_ff,
+                          n_layers=gru_layers, feed_forward=True, mixer=partial(BiGRU, d_embed))

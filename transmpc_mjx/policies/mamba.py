@@ -15,6 +15,7 @@ the sequential form needs only the carried states for the backward pass.
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import flax.linen as nn
 import jax
@@ -79,21 +80,10 @@ class BiMamba(nn.Module):
         return nn.Dense(d_model, use_bias=False, name="out_proj")(y * nn.silu(z))
 
 
-class MPCMamba(SequencePolicy):
-    """Bidirectional-Mamba policy."""
-
-    d_state: int = 32
-    d_conv: int = 4
-    expand: int = 2
-
-    def mixer(self, name):
-        return BiMamba(self.d_state, self.d_conv, self.expand, name=name)
-
-
 def build(plant, n_max, d_embed=256, d_ff=256, mamba_layers=2, d_state=32, d_conv=4, expand=2,
           **_other_architectures):
     """Sizes: ``d_embed``, ``d_ff`` (decoder width), ``mamba_layers``, ``d_state``, ``d_conv``,
     ``expand``; keys of other architectures (n_heads, n_layers, ...) are ignored."""
     del n_max  # no parameter depends on it
-    return MPCMamba(n_u=plant.n_u, u_low=plant.u_low, u_high=plant.u_high, d_embed=d_embed, d_ff=d_ff,
-                    n_layers=mamba_layers, d_state=d_state, d_conv=d_conv, expand=expand)
+    return SequencePolicy(n_u=plant.n_u, u_low=plant.u_low, u_high=plant.u_high, d_embed=d_embed, d_ff=d_ff,
+                          n_layers=mamba_layers, mixer=partial(BiMamba, d_state, d_conv, expand))

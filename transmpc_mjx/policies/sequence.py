@@ -10,7 +10,7 @@ parameter depends on N_max.
 """
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Callable, Sequence
 
 import flax.linen as nn
 import jax.numpy as jnp
@@ -30,22 +30,21 @@ class FeedForward(nn.Module):
 
 
 class SequencePolicy(nn.Module):
-    """Embed, ``n_layers`` residual bidirectional blocks, decode; subclasses supply ``mixer``.
+    """Embed, ``n_layers`` residual bidirectional blocks, decode; the architecture is its ``mixer``.
 
-    ``mixer(name)`` returns a module called as ``mixer(tokens (L, d), length) -> (L, d)`` whose
-    outputs at rows < length depend on rows < length only (see :mod:`.bidirectional`).
+    ``mixer(name=...)`` builds a module (e.g. ``functools.partial(BiMamba, 32, 4, 2)``) called as
+    ``mixer(tokens (L, d), length) -> (L, d)`` whose outputs at rows < length depend on rows
+    < length only (see :mod:`.bidirectional`).
     """
 
     n_u: int
     u_low: Sequence[float]
     u_high: Sequence[float]
+    mixer: Callable[..., nn.Module]
     d_embed: int = 256
     d_ff: int = 256
     n_layers: int = 1
     feed_forward: bool = False
-
-    def mixer(self, name: str) -> nn.Module:
-        raise NotImplementedError
 
     @nn.compact
     def __call__(self, state_features, reference_features, horizon):
@@ -57,7 +56,7 @@ class SequencePolicy(nn.Module):
         real = (jnp.arange(n_max + 1) < length)[:, None]
         tokens = jnp.where(real, tokens, 0.0)
         for i in range(self.n_layers):
-            tokens = tokens + self.mixer(f"mixer{i}")(nn.LayerNorm()(tokens), length)
+            tokens = tokens + self.mixer(name=f"mixer{i}")(nn.LayerNorm()(tokens), length)
             if self.feed_forward:
                 tokens = tokens + FeedForward(self.d_ff, self.d_embed, name=f"feed_forward{i}")(nn.LayerNorm()(tokens))
             tokens = jnp.where(real, tokens, 0.0)

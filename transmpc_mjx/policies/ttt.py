@@ -11,6 +11,8 @@ TTT paper's Mamba-style backbone.
 """
 from __future__ import annotations
 
+from functools import partial
+
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
@@ -79,17 +81,6 @@ class BiTTT(nn.Module):
         return nn.Dense(d, name="out_proj")(nn.LayerNorm()(z) * gate)
 
 
-class MPCTTT(SequencePolicy):
-    """Bidirectional TTT-Linear policy."""
-
-    n_heads: int = 4
-    d_conv: int = 4
-    inner_lr: float = 1e-3
-
-    def mixer(self, name):
-        return BiTTT(self.n_heads, self.d_conv, self.inner_lr, name=name)
-
-
 def build(plant, n_max, d_embed=256, d_ff=256, ttt_layers=2, n_heads=4, d_conv=4, inner_lr=1e-3,
           **_other_architectures):
     """Sizes: ``d_embed``, ``d_ff`` (decoder width), ``ttt_layers``, ``n_heads`` (inner models;
@@ -97,5 +88,5 @@ def build(plant, n_max, d_embed=256, d_ff=256, ttt_layers=2, n_heads=4, d_conv=4
     del n_max  # no parameter depends on it
     if d_embed % n_heads:
         raise ValueError(f"ttt: d_embed ({d_embed}) must be a multiple of n_heads ({n_heads})")
-    return MPCTTT(n_u=plant.n_u, u_low=plant.u_low, u_high=plant.u_high, d_embed=d_embed, d_ff=d_ff,
-                  n_layers=ttt_layers, n_heads=n_heads, d_conv=d_conv, inner_lr=inner_lr)
+    return SequencePolicy(n_u=plant.n_u, u_low=plant.u_low, u_high=plant.u_high, d_embed=d_embed, d_ff=d_ff,
+                          n_layers=ttt_layers, mixer=partial(BiTTT, n_heads, d_conv, inner_lr))
