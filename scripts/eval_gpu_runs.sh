@@ -5,10 +5,11 @@
 set -eu
 TGZ=$1; TMP=$(mktemp -d)
 tar xzf "$TGZ" -C "$TMP"
-B=checkpoints/vehicle-paper-3k; P=checkpoints/vehicle-pareto
+BUDGET_TAG=${BUDGET_TAG:-3k}  # 1k for scripts/gpu_jobs_short.txt
+B=checkpoints/vehicle-paper-$BUDGET_TAG; P=checkpoints/vehicle-pareto
 mkdir -p $B $P
 take() { [ -d "$TMP/$1" ] && { rm -rf "$2"; cp -r "$TMP/$1" "$2"; cp "$TMP/$1.txt" "$2/train.txt" 2>/dev/null || true; }; }
-take vehicle-transmpc-paper-3k $B/transmpc
+take vehicle-transmpc-paper-$BUDGET_TAG $B/transmpc
 take vehicle-mamba-paper $B/mamba
 take vehicle-bigru-paper $B/bigru
 take vehicle-ttt-paper $B/ttt
