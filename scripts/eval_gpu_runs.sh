@@ -8,7 +8,10 @@ tar xzf "$TGZ" -C "$TMP"
 BUDGET_TAG=${BUDGET_TAG:-3k}  # 1k for scripts/gpu_jobs_short.txt
 B=checkpoints/vehicle-paper-$BUDGET_TAG; P=checkpoints/vehicle-pareto
 mkdir -p $B $P
-take() { [ -d "$TMP/$1" ] && { rm -rf "$2"; cp -r "$TMP/$1" "$2"; cp "$TMP/$1.txt" "$2/train.txt" 2>/dev/null || true; }; }
+take() {  # take RUN DESTINATION: a run that exists in the archive replaces DESTINATION
+  [ -d "$TMP/$1" ] || return 0
+  rm -rf "$2"; cp -r "$TMP/$1" "$2"; cp "$TMP/$1.txt" "$2/train.txt" 2>/dev/null || true
+}
 take vehicle-transmpc-paper-$BUDGET_TAG $B/transmpc
 take vehicle-mamba-paper $B/mamba
 take vehicle-bigru-paper $B/bigru
