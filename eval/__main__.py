@@ -198,6 +198,9 @@ def run_obstacles(args, out: Path) -> str:
     from transmpc_mjx.evaluation import obstacles as study
     from transmpc_mjx.mpc import IpoptMPC
 
+    if args.plant and args.plant.endswith((MJX_SUFFIX, CONTACT_SUFFIX)):
+        raise ValueError(f"plant {args.plant!r}: the obstacle study simulates the analytic model only "
+                         f"(its world state is the 5 kinematic states plus the obstacles); drop the suffix")
     controllers = dict(load_learned(args.checkpoint))
     if len(args.paths) != len(args.obstacles):
         raise ValueError(f"--paths and --obstacles pair up: got {len(args.paths)} path and "

@@ -170,6 +170,8 @@ def test_eval_obstacles_cli_rejects_bad_input_clearly(tiny_smooth, tmp_path, cap
     assert "--paths and --obstacles pair up" in capsys.readouterr().err
     assert eval_main(["obstacles", "--checkpoint", str(out), "--plant", "diffdrive", "--out", str(tmp_path / "r")]) == 2
     assert "costs differ" in capsys.readouterr().err
+    assert eval_main(["obstacles", "--checkpoint", str(out), "--plant", "diffdrive-smooth-mjx", "--out", str(tmp_path / "r")]) == 2
+    assert "simulates the analytic model only" in capsys.readouterr().err
 
 
 def test_animation_scene_holds_obstacles_and_safety_circles():
