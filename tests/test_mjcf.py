@@ -1,6 +1,13 @@
 """The MJCF robots load offline and carry SPEC §1 / §5 numbers; the contact twins run."""
 from __future__ import annotations
 
+import os
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
 import mujoco
 import numpy as np
 import pytest
@@ -92,3 +99,23 @@ def test_contact_twin_runs_in_the_closed_loop_simulator():
     trajectory = simulate_controller(plant, hold, table, horizon=1, n_steps=30, step_fn=step_fn)
     assert np.all(np.isfinite(trajectory.states))
     np.testing.assert_allclose(trajectory.states[-1, 3], 5.0, atol=0.2)
+
+
+def test_a_built_wheel_ships_the_robots(tmp_path):
+    """A non-editable install finds the robots inside the package (pyproject maps mjcf/ there)."""
+    root, source = Path(__file__).resolve().parents[1], tmp_path / "source"  # a copy: builds write into the tree
+    source.mkdir()
+    for part in ("pyproject.toml", "README.md"):
+        shutil.copy(root / part, source)
+    for part in ("transmpc_mjx", "train", "eval", "mjcf"):
+        shutil.copytree(root / part, source / part, ignore=shutil.ignore_patterns("__pycache__"))
+    pip = [sys.executable, "-m", "pip", "-q"]
+    subprocess.run(pip + ["wheel", "--no-deps", str(source), "-w", str(tmp_path / "wheel")], check=True)
+    wheel = next((tmp_path / "wheel").glob("*.whl"))
+    assert {f"transmpc_mjx/mjcf/{robot}" for robot in ROBOTS} <= set(zipfile.ZipFile(wheel).namelist())
+    subprocess.run(pip + ["install", "--no-deps", "--target", str(tmp_path / "site"), str(wheel)], check=True)
+    found = subprocess.run(
+        [sys.executable, "-c", "from transmpc_mjx.plants.mjx_plant import MJCF_DIR; print(MJCF_DIR)"],
+        cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(tmp_path / "site")},
+        capture_output=True, text=True, check=True).stdout.splitlines()[-1]  # mjx prints notices first
+    assert Path(found) == tmp_path / "site" / "transmpc_mjx" / "mjcf"

@@ -43,7 +43,15 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-MJCF_DIR = Path(__file__).resolve().parents[2] / "mjcf"
+
+def _mjcf_dir() -> Path:
+    """The shipped robot models: ``mjcf/`` of a source checkout, else the copy a wheel installs
+    as ``transmpc_mjx/mjcf`` (pyproject maps it)."""
+    checkout = Path(__file__).resolve().parents[2] / "mjcf"
+    return checkout if checkout.is_dir() else Path(__file__).resolve().parents[1] / "mjcf"
+
+
+MJCF_DIR = _mjcf_dir()
 SOLVER_OPTIONS = ("iterations", "ls_iterations", "integrator", "solver")
 
 
