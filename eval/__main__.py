@@ -198,14 +198,19 @@ def run_obstacles(args, out: Path) -> str:
     from transmpc_mjx.evaluation import obstacles as study
     from transmpc_mjx.mpc import IpoptMPC
 
-    if args.plant and args.plant.endswith((MJX_SUFFIX, CONTACT_SUFFIX)):
-        raise ValueError(f"plant {args.plant!r}: the obstacle study simulates the analytic model only "
-                         f"(its world state is the 5 kinematic states plus the obstacles); drop the suffix")
+    from transmpc_mjx.plants import get_plant
+
+    name, simulator = args.plant, None
+    if name and name.endswith(CONTACT_SUFFIX):
+        raise ValueError(f"plant {name!r}: contact twins are supported by closed-loop only")
+    if name and name.endswith(MJX_SUFFIX):  # simulate in MJX; costs, metrics and IPOPT on the analytic model
+        name = name[: -len(MJX_SUFFIX)]
+        simulator = get_plant(name, "mjx")
     controllers = dict(load_learned(args.checkpoint))
     if len(args.paths) != len(args.obstacles):
         raise ValueError(f"--paths and --obstacles pair up: got {len(args.paths)} path and "
                          f"{len(args.obstacles)} obstacle file(s)")
-    plant = study.study_plant(controllers, args.plant)
+    plant = study.study_plant(controllers, name)
     if args.ipopt or IPOPT in args.checkpoint:
         controllers[IPOPT] = IpoptMPC(plant, args.horizon)
     if not controllers:
@@ -217,7 +222,8 @@ def run_obstacles(args, out: Path) -> str:
     if not scenarios:
         raise ValueError("no scenario: --scenarios 0 and no --paths/--obstacles")
     result = study.run_obstacle_study(controllers, seed=args.seed, out_dir=out, horizon=args.horizon,
-                                      n_steps=args.steps, scenarios=scenarios, n_plots=args.plots, plant=plant)
+                                      n_steps=args.steps, scenarios=scenarios, n_plots=args.plots, plant=plant,
+                                      simulator=simulator)
     text = study.obstacle_markdown(result, "python -m eval " + shlex.join(args.argv))
     (out / "obstacles.md").write_text(text + "\n")
     return text

@@ -125,13 +125,14 @@ def test_scenarios_are_seeded_and_obstacles_lie_on_the_path():
 
 def test_world_plant_observes_the_obstacle_of_least_clearance():
     world = study.world_plant(ROBOT, 3)
-    s = study.world_state(np.array([0.0, 0.0, 0.0, 0.4, 0.0]), np.array([[2.0, 0.0, 0.1], [2.5, 0.0, 0.8]]), 3)
-    assert len(s) == 5 + 3 * 3 and s[10] > 50 and s[13] == 0.0  # padded with a far stand-in
+    x0 = np.array([0.0, 0.0, 0.0, 0.4, 0.0, 0.0, 100.0, 0.0])  # the plant's own obstacle: far away
+    s = study.world_state(ROBOT, x0, np.array([[2.0, 0.0, 0.1], [2.5, 0.0, 0.8]]), 3)
+    assert len(s) == 8 + 3 * 3 and s[13] > 50 and s[16] == 0.0  # padded with a far stand-in
     x = np.asarray(world.observe(jnp.asarray(s)))
     np.testing.assert_allclose(x[5:], [2.5, 0.0, 0.8], atol=1e-6)  # larger radius, nearer surface
     moved = np.asarray(world.step(jnp.asarray(s), jnp.array([0.05, 0.0])))
     np.testing.assert_allclose(moved[:5], [0.04, 0.0, 0.0, 0.45, 0.0], atol=1e-6)
-    np.testing.assert_allclose(moved[5:], s[5:], rtol=1e-7)  # obstacles stay put in the world
+    np.testing.assert_allclose(moved[8:], s[8:], rtol=1e-7)  # obstacles stay put in the world
 
 
 @pytest.mark.parametrize("text, message", [

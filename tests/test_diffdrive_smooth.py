@@ -170,8 +170,8 @@ def test_eval_obstacles_cli_rejects_bad_input_clearly(tiny_smooth, tmp_path, cap
     assert "--paths and --obstacles pair up" in capsys.readouterr().err
     assert eval_main(["obstacles", "--checkpoint", str(out), "--plant", "diffdrive", "--out", str(tmp_path / "r")]) == 2
     assert "costs differ" in capsys.readouterr().err
-    assert eval_main(["obstacles", "--checkpoint", str(out), "--plant", "diffdrive-smooth-mjx", "--out", str(tmp_path / "r")]) == 2
-    assert "simulates the analytic model only" in capsys.readouterr().err
+    assert eval_main(["obstacles", "--checkpoint", str(out), "--plant", "diffdrive-smooth-contact", "--out", str(tmp_path / "r")]) == 2
+    assert "closed-loop only" in capsys.readouterr().err
 
 
 def test_animation_scene_holds_obstacles_and_safety_circles():
@@ -184,3 +184,23 @@ def test_animation_scene_holds_obstacles_and_safety_circles():
         np.testing.assert_allclose(model.geom(f"obstacle_{i}").size[0], r)
         np.testing.assert_allclose(model.geom(f"safety_{i}").size[0], r + diffdrive.R_SAFE)
         np.testing.assert_allclose(model.geom(f"safety_{i}").pos[:2], [ox, oy])
+
+
+def test_obstacle_study_drives_the_mjx_twin_like_the_kinematic_model():
+    """The study's world plant wraps the MJX twin as it wraps the analytic model: a controller that
+    holds its speed drives 30 steps towards an obstacle on the path the same way in both (5 cm,
+    the MJX-against-model tolerance of tests/test_mjx_plant.py) and observes the same obstacle."""
+    scenario = study.make_scenarios(1, seed=0, n_steps=30)[0]
+    hold = lambda x, reference: np.zeros((1, 2))
+    runs = {kind: study.run_obstacle_study({"hold": hold}, horizon=1, n_steps=30, scenarios=[scenario],
+                                           plant="diffdrive-smooth", keep_trajectories=True,
+                                           simulator=get_plant("diffdrive-smooth", kind))
+            for kind in ("analytic", "mjx")}
+    assert runs["mjx"]["simulated_on"] == "mjx" and runs["analytic"]["simulated_on"] == "analytic"
+    mjx, kinematic = (runs[kind]["trajectories"]["hold"][0].states for kind in ("mjx", "analytic"))
+    assert np.hypot(*(mjx[-1, :2] - mjx[0, :2])) > 1.0  # it drove 1.2 m
+    np.testing.assert_allclose(mjx[:, :2], kinematic[:, :2], atol=0.05)
+    np.testing.assert_allclose(mjx[:, 5:], kinematic[:, 5:], atol=0.05)
+    with pytest.raises(ValueError, match="not a twin"):
+        study.run_obstacle_study({"hold": hold}, horizon=1, n_steps=30, scenarios=[scenario],
+                                 plant="diffdrive-smooth", simulator=get_plant("diffdrive", "mjx"))

@@ -3,8 +3,8 @@
 A :class:`Scenario` is a reference path at 0.4 m/s with static obstacles ``[ox, oy, r]``: seeded
 straight and curved paths with obstacles placed on them at random, or a user path CSV with an
 obstacle CSV. The policy state holds one obstacle (``plants.diffdrive``), so the simulation runs a
-*world* plant whose state holds the robot and every obstacle and whose observation is the policy
-state of the obstacle of least clearance. Learned policies run all scenarios in one compiled,
+*world* plant whose state holds the robot (on the analytic model or its MJX twin) and every
+obstacle and whose observation is the policy state of the obstacle of least clearance. Learned policies run all scenarios in one compiled,
 vmapped scan; step-wise controllers (IPOPT) run scenario by scenario. ``run_obstacle_study`` is
 the entry point; it returns (and writes) the metrics and draws Fig. 9-kind plots.
 """
@@ -144,41 +144,44 @@ def load_scenario(path_file: str | FilePath, obstacle_file: str | FilePath, n_ro
 
 # --------------------------------------------------------------------------- simulation
 def world_plant(plant: Plant, n_obstacles: int) -> Plant:
-    """``plant`` in a world of ``n_obstacles``: simulation state [px, py, phi, v, w, ox_1..K, oy_1..K,
-    r_1..K]; it observes the policy state of the obstacle of least clearance and moves the robot
-    by the plant's own model."""
+    """``plant`` in a world of ``n_obstacles``: simulation state [s, ox_1..K, oy_1..K, r_1..K] with
+    ``s`` the plant's own simulation state (analytic or MJX). It observes the policy state of the
+    obstacle of least clearance and moves the robot by the plant's own step; the one obstacle inside
+    ``s`` only feeds the plant's observation, which this replaces, so it never matters."""
     k = n_obstacles
 
-    def observe(s):
-        ox, oy, r = s[5:5 + k], s[5 + k:5 + 2 * k], s[5 + 2 * k:]
-        j = jnp.argmin(jnp.hypot(ox - s[0], oy - s[1]) - r)
-        return with_obstacle(jnp.asarray(s), (ox[j], oy[j]), r[j])
+    def observe(world):
+        robot = plant.observe(world[:-3 * k])
+        ox, oy, r = world[-3 * k:-2 * k], world[-2 * k:-k], world[-k:]
+        j = jnp.argmin(jnp.hypot(ox - robot[0], oy - robot[1]) - r)
+        return with_obstacle(robot, (ox[j], oy[j]), r[j])
 
-    def step(s, u):
-        return jnp.concatenate([plant.step(observe(s), u)[:5], s[5:]])
+    def step(world, u):
+        return jnp.concatenate([plant.step(world[:-3 * k], u), world[-3 * k:]])
 
     return replace(plant, name=f"{plant.name}-world", step=step, observe=observe)
 
 
-def world_state(robot, obstacles: np.ndarray, n_obstacles: int) -> np.ndarray:
-    """Simulation state of ``world_plant`` (obstacles padded with stand-ins ``NO_OBSTACLE`` m away)."""
-    pad = np.tile([robot[0], robot[1] + NO_OBSTACLE, 0.0], (n_obstacles - len(obstacles), 1))
+def world_state(plant: Plant, x0, obstacles: np.ndarray, n_obstacles: int) -> np.ndarray:
+    """Simulation state of ``world_plant(plant, n_obstacles)`` whose robot starts at policy state
+    ``x0`` (obstacles padded with stand-ins ``NO_OBSTACLE`` m away)."""
+    pad = np.tile([x0[0], x0[1] + NO_OBSTACLE, 0.0], (n_obstacles - len(obstacles), 1))
     ox, oy, r = np.concatenate([obstacles.reshape(-1, 3), pad]).T
-    return np.concatenate([np.asarray(robot[:5], float), ox, oy, r])
+    return np.concatenate([np.asarray(plant.embed(jnp.asarray(x0, jnp.float32)), float), ox, oy, r])
 
 
 def scenario_plant(world: Plant, plant: Plant, scenario: Scenario, n_obstacles: int) -> Plant:
-    """The world plant that starts (``initial_state``/``embed``) among ``scenario``'s obstacles,
-    for the step-by-step ``simulate_controller``."""
-    embed = lambda x: world_state(x, scenario.obstacles, n_obstacles)
+    """The world plant of ``plant`` that starts (``initial_state``/``embed``) among ``scenario``'s
+    obstacles, for the step-by-step ``simulate_controller``."""
+    embed = lambda x: world_state(plant, x, scenario.obstacles, n_obstacles)
     return replace(world, embed=embed,
-                   initial_state=lambda r0: np.asarray(world.observe(embed(plant.initial_state(r0))), float))
+                   initial_state=lambda r0: np.asarray(world.observe(jnp.asarray(embed(plant.initial_state(r0)))), float))
 
 
 def _run_controller(plant, world, step_fn, controller, scenarios, tables, horizon, n_steps, k):
-    """Trajectories (and extra statistics) of one controller on every scenario."""
+    """Trajectories (and extra statistics) of one controller on every scenario, ``plant`` moving the robot."""
     if isinstance(controller, Controller):
-        s0s = np.stack([world_state(plant.initial_state(t[0]), sc.obstacles, k) for sc, t in zip(scenarios, tables)])
+        s0s = np.stack([world_state(plant, plant.initial_state(t[0]), sc.obstacles, k) for sc, t in zip(scenarios, tables)])
         runs = simulate_policy_batch(world, controller.policy, controller.params, s0s, tables, horizon, n_steps)
         return runs, [{} for _ in runs]
     controller = lenient(controller) if isinstance(controller, IpoptMPC) else controller
@@ -301,13 +304,17 @@ def study_plant(controllers: dict, plant: Plant | str | None = None) -> Plant:
 
 def run_obstacle_study(controllers: dict, n_scenarios: int = 100, seed: int = 0, out_dir=None,
                        horizon: int = 20, n_steps: int = N_STEPS, scenarios: list[Scenario] | None = None,
-                       n_plots: int = 2, plant: Plant | str | None = None, keep_trajectories: bool = False) -> dict:
+                       n_plots: int = 2, plant: Plant | str | None = None, keep_trajectories: bool = False,
+                       simulator: Plant | None = None) -> dict:
     """Every controller on the same obstacle scenarios.
 
     Args:
       controllers: name -> learned ``Controller`` (all scenarios in one vmapped scan) or any
         step-wise ``controller(x, reference) -> (N, n_u)`` (IPOPT runs lenient: failed solves are
-        counted, not raised). All simulate on the analytic model of :func:`study_plant`.
+        counted, not raised). Costs, metrics and IPOPT's model are the analytic plant of
+        :func:`study_plant`.
+      simulator: the plant that moves the robot, of the same task (default: that analytic plant;
+        e.g. its MJX twin ``get_plant(name, "mjx")``).
       n_scenarios, seed: the seeded scenarios of :func:`make_scenarios` (ignored if ``scenarios``).
       out_dir: where ``obstacles.json`` and the plots of the first ``n_plots`` scenarios go (None:
         nothing is written).
@@ -322,14 +329,17 @@ def run_obstacle_study(controllers: dict, n_scenarios: int = 100, seed: int = 0,
     n_rows = n_steps + max([horizon, *(getattr(c, "n_max", 0) for c in controllers.values())]) + 1
     scenarios = scenarios or make_scenarios(n_scenarios, seed, n_steps, n_rows)
     k = max(1, max(len(sc.obstacles) for sc in scenarios))
-    world = world_plant(plant, k)
+    simulator = simulator or plant
+    if simulator.name != plant.name:
+        raise ValueError(f"simulator {simulator.name!r} is not a twin of {plant.name!r}: the tasks differ")
+    world = world_plant(simulator, k)
     step_fn = jax.jit(world.step)
     tables = np.stack([plant.reference_from_path(sc.path, n_rows) for sc in scenarios])
-    result = {"plant": plant.name, "scenarios": [{"name": sc.name, "obstacles": sc.obstacles.tolist()} for sc in scenarios],
+    result = {"plant": plant.name, "simulated_on": simulator.dynamics_kind, "scenarios": [{"name": sc.name, "obstacles": sc.obstacles.tolist()} for sc in scenarios],
               "n_steps": n_steps, "seed": seed, "summary": {}, "runs": {}, "figures": []}
     trajectories = {}
     for name, controller in controllers.items():
-        runs, extras = _run_controller(plant, world, step_fn, controller, scenarios, tables, horizons[name],
+        runs, extras = _run_controller(simulator, world, step_fn, controller, scenarios, tables, horizons[name],
                                        n_steps, k)
         trajectories[name] = runs
         metrics = [{**obstacle_metrics(plant, sc, traj), **extra} for sc, traj, extra in zip(scenarios, runs, extras)]
@@ -359,8 +369,8 @@ COLUMNS = [("N", "horizon", "d"), ("collision runs", "collision_runs", "d"), ("c
 
 def obstacle_markdown(result: dict, command: str | None = None) -> str:
     """The study as Markdown: one row per controller (SPEC §5 metrics) and the figures."""
-    lines = [f"## Obstacle avoidance ({result['plant']}, {len(result['scenarios'])} scenarios, "
-             f"{result['n_steps']} steps, seed {result['seed']})", ""]
+    lines = [f"## Obstacle avoidance ({result['plant']} simulated on its {result['simulated_on']} model, "
+             f"{len(result['scenarios'])} scenarios, {result['n_steps']} steps, seed {result['seed']})", ""]
     if command:
         lines += [f"`{command}`", ""]
     lines += ["Collision: l_c + r_safe < 0 (the robot's disc touches the obstacle). \"dist away\": distance to "
