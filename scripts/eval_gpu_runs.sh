@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # After the GPU session: unpack the runs of scripts/gpu_jobs.txt into checkpoints/ and run every
 # evaluation on this CPU (IPOPT needs casadi, which the GPU machine lacks).
-#   bash scripts/eval_gpu_runs.sh RUNS_TGZ
+#   bash scripts/eval_gpu_runs.sh RUNS_TGZ [MORE_TGZ ...]   (the runs-<i>.tgz of scripts/gpu_session.sh)
 set -eu
-TGZ=$1; TMP=$(mktemp -d)
-tar xzf "$TGZ" -C "$TMP"
+TMP=$(mktemp -d)
+for tgz in "$@"; do tar xzf "$tgz" -C "$TMP"; done
 BUDGET_TAG=${BUDGET_TAG:-3k}  # 1k for scripts/gpu_jobs_short.txt
 B=checkpoints/vehicle-paper-$BUDGET_TAG; P=checkpoints/vehicle-pareto
 mkdir -p $B $P

@@ -9,6 +9,7 @@
 #       wait until every lane is done or the call's time is nearly up, then pack into $OUT; with
 #       BENCH_AFTER="mlp bigru ..." and every lane done, first run those benchmarks on the quiet card.
 # Runs live in /tmp/gpu_runs/<name>/ (config, log, policy, stdout, command); train_state stays behind.
+# $OUT receives runs-<i>.tgz (every run without its train_state, split to fit the 16 MB file limit) and bench.tgz.
 set -u
 MODE=$1; CALL_SECONDS=$2
 export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1 OUT=${OUT:-/tmp/out} XLA_PYTHON_CLIENT_PREALLOCATE=false
@@ -28,10 +29,20 @@ lane() {  # lane NUMBER DEADLINE_EPOCH: run this lane's jobs in order
   touch "$RUNS/lane$1.done"
 }
 
-pack() {
-  (cd $RUNS && tar czf "$OUT/runs.tgz" --exclude=train_state \
-     $(ls -d */ *.txt *.skipped *.done 2>/dev/null)) 2>&1 | tail -2
-  ls -la $RUNS; tail -n 3 $RUNS/*.txt 2>/dev/null | tail -n 60; nvidia-smi --query-gpu=memory.used,utilization.gpu --format=csv 2>/dev/null
+pack() {  # $OUT gets at most 8 files of 16 MB: the runs go into runs-1.tgz, runs-2.tgz, .. of <= 14 MB
+  local i=1 kb=0 d size batch=()
+  cd $RUNS || return
+  for d in $(ls -d */ 2>/dev/null); do
+    size=$(du -sk --exclude=train_state "$d" | cut -f1)
+    if [ ${#batch[@]} -gt 0 ] && [ $(( kb + size )) -gt 14000 ]; then
+      tar czf "$OUT/runs-$i.tgz" --exclude=train_state "${batch[@]}"; i=$(( i + 1 )); kb=0; batch=()
+    fi
+    batch+=("$d"); kb=$(( kb + size ))
+  done
+  tar czf "$OUT/runs-$i.tgz" --exclude=train_state "${batch[@]}" $(ls *.txt *.skipped *.done 2>/dev/null)
+  cd - > /dev/null
+  [ -d "$OUT/bench" ] && (cd "$OUT" && tar czf bench.tgz bench && rm -r bench)
+  ls -la $OUT $RUNS; tail -n 3 $RUNS/*.txt 2>/dev/null | tail -n 60; nvidia-smi --query-gpu=memory.used,utilization.gpu --format=csv 2>/dev/null
 }
 
 if [ "$MODE" = start ]; then
