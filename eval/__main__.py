@@ -197,7 +197,6 @@ def _sweep_argument(p, flag="--horizons"):
 def run_obstacles(args, out: Path) -> str:
     from transmpc_mjx.evaluation import obstacles as study
     from transmpc_mjx.mpc import IpoptMPC
-
     from transmpc_mjx.plants import get_plant
 
     name, simulator = args.plant, None

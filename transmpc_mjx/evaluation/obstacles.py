@@ -4,9 +4,10 @@ A :class:`Scenario` is a reference path at 0.4 m/s with static obstacles ``[ox, 
 straight and curved paths with obstacles placed on them at random, or a user path CSV with an
 obstacle CSV. The policy state holds one obstacle (``plants.diffdrive``), so the simulation runs a
 *world* plant whose state holds the robot (on the analytic model or its MJX twin) and every
-obstacle and whose observation is the policy state of the obstacle of least clearance. Learned policies run all scenarios in one compiled,
-vmapped scan; step-wise controllers (IPOPT) run scenario by scenario. ``run_obstacle_study`` is
-the entry point; it returns (and writes) the metrics and draws Fig. 9-kind plots.
+obstacle and whose observation is the policy state of the obstacle of least clearance. Learned
+policies run all scenarios in one compiled, vmapped scan; step-wise controllers (IPOPT) run
+scenario by scenario. ``run_obstacle_study`` is the entry point; it returns (and writes) the
+metrics and draws Fig. 9-kind plots.
 """
 from __future__ import annotations
 
@@ -335,7 +336,8 @@ def run_obstacle_study(controllers: dict, n_scenarios: int = 100, seed: int = 0,
     world = world_plant(simulator, k)
     step_fn = jax.jit(world.step)
     tables = np.stack([plant.reference_from_path(sc.path, n_rows) for sc in scenarios])
-    result = {"plant": plant.name, "simulated_on": simulator.dynamics_kind, "scenarios": [{"name": sc.name, "obstacles": sc.obstacles.tolist()} for sc in scenarios],
+    result = {"plant": plant.name, "simulated_on": simulator.dynamics_kind,
+              "scenarios": [{"name": sc.name, "obstacles": sc.obstacles.tolist()} for sc in scenarios],
               "n_steps": n_steps, "seed": seed, "summary": {}, "runs": {}, "figures": []}
     trajectories = {}
     for name, controller in controllers.items():
