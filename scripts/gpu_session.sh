@@ -10,6 +10,11 @@
 #       BENCH_AFTER="mlp bigru ..." and every lane done, first run those benchmarks on the quiet card.
 # Runs live in /tmp/gpu_runs/<name>/ (config, log, policy, stdout, command); train_state stays behind.
 # $OUT receives runs-<i>.tgz (every run without its train_state, split to fit the 16 MB file limit) and bench.tgz.
+# Size: the device takes a working tree of at most 64 MiB. The committed checkpoints (~37 MB) plus
+# the wheels in .whl (~37 MB) exceed it, so for the device calls keep checkpoints out of the tree:
+#   git rm -r -q --cached checkpoints && echo /checkpoints/ >> .git/info/exclude
+#   (device calls with carry [".whl", "checkpoints/vehicle-transmpc-paper"]; gpu_bench.sh reads it)
+#   git reset -q && sed -i '\#^/checkpoints/$#d' .git/info/exclude      # afterwards, before committing
 set -u
 MODE=$1; CALL_SECONDS=$2
 export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1 OUT=${OUT:-/tmp/out} XLA_PYTHON_CLIENT_PREALLOCATE=false
