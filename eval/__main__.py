@@ -199,10 +199,13 @@ def run_obstacles(args, out: Path) -> str:
     from transmpc_mjx.mpc import IpoptMPC
     from transmpc_mjx.plants import get_plant
 
-    name, simulator = args.plant, None
+    name, simulator = args.plant, None  # a twin moves the robot; costs, metrics and IPOPT stay analytic
     if name and name.endswith(CONTACT_SUFFIX):
-        raise ValueError(f"plant {name!r}: contact twins are supported by closed-loop only")
-    if name and name.endswith(MJX_SUFFIX):  # simulate in MJX; costs, metrics and IPOPT on the analytic model
+        from transmpc_mjx.plants.contact import contact_twin
+
+        simulator, _ = contact_twin(name)
+        name = name[: -len(CONTACT_SUFFIX)]
+    elif name and name.endswith(MJX_SUFFIX):
         name = name[: -len(MJX_SUFFIX)]
         simulator = get_plant(name, "mjx")
     controllers = dict(load_learned(args.checkpoint))

@@ -170,8 +170,8 @@ def test_eval_obstacles_cli_rejects_bad_input_clearly(tiny_smooth, tmp_path, cap
     assert "--paths and --obstacles pair up" in capsys.readouterr().err
     assert eval_main(["obstacles", "--checkpoint", str(out), "--plant", "diffdrive", "--out", str(tmp_path / "r")]) == 2
     assert "costs differ" in capsys.readouterr().err
-    assert eval_main(["obstacles", "--checkpoint", str(out), "--plant", "diffdrive-smooth-contact", "--out", str(tmp_path / "r")]) == 2
-    assert "closed-loop only" in capsys.readouterr().err
+    assert eval_main(["obstacles", "--checkpoint", str(out), "--plant", "diffdrive-smooth-rubber", "--out", str(tmp_path / "r")]) == 2
+    assert "diffdrive-smooth-rubber" in capsys.readouterr().err
 
 
 def test_animation_scene_holds_obstacles_and_safety_circles():
@@ -186,21 +186,30 @@ def test_animation_scene_holds_obstacles_and_safety_circles():
         np.testing.assert_allclose(model.geom(f"safety_{i}").pos[:2], [ox, oy])
 
 
-def test_obstacle_study_drives_the_mjx_twin_like_the_kinematic_model():
-    """The study's world plant wraps the MJX twin as it wraps the analytic model: a controller that
-    holds its speed drives 30 steps towards an obstacle on the path the same way in both (5 cm,
-    the MJX-against-model tolerance of tests/test_mjx_plant.py) and observes the same obstacle."""
+def test_obstacle_study_drives_the_twins_like_the_kinematic_model(tiny_smooth):
+    """The study's world plant wraps the MJX and contact twins as it wraps the analytic model: a
+    controller that holds its speed drives 30 steps towards an obstacle on the path the same way in
+    all three (5 cm, the MJX-against-model tolerance of tests/test_mjx_plant.py; the rolling
+    contact twin 10 cm) and observes the same obstacle; a learned controller runs on the contact
+    twin step by step."""
+    from transmpc_mjx.plants.contact import contact_twin
+
     scenario = study.make_scenarios(1, seed=0, n_steps=30)[0]
     hold = lambda x, reference: np.zeros((1, 2))
-    runs = {kind: study.run_obstacle_study({"hold": hold}, horizon=1, n_steps=30, scenarios=[scenario],
-                                           plant="diffdrive-smooth", keep_trajectories=True,
-                                           simulator=get_plant("diffdrive-smooth", kind))
-            for kind in ("analytic", "mjx")}
-    assert runs["mjx"]["simulated_on"] == "mjx" and runs["analytic"]["simulated_on"] == "analytic"
-    mjx, kinematic = (runs[kind]["trajectories"]["hold"][0].states for kind in ("mjx", "analytic"))
-    assert np.hypot(*(mjx[-1, :2] - mjx[0, :2])) > 1.0  # it drove 1.2 m
-    np.testing.assert_allclose(mjx[:, :2], kinematic[:, :2], atol=0.05)
-    np.testing.assert_allclose(mjx[:, 5:], kinematic[:, 5:], atol=0.05)
+    simulators = {"analytic": SMOOTH, "mjx": get_plant("diffdrive-smooth", "mjx"),
+                  "contact": contact_twin("diffdrive-smooth-contact")[0]}
+    runs = {kind: study.run_obstacle_study({"hold": hold, "learned": load_controller(tiny_smooth[0])}, horizon=5,
+                                           n_steps=30, scenarios=[scenario], plant="diffdrive-smooth",
+                                           keep_trajectories=True, simulator=simulator)
+            for kind, simulator in simulators.items()}
+    kinematic = runs["analytic"]["trajectories"]["hold"][0].states
+    assert np.hypot(*(kinematic[-1, :2] - kinematic[0, :2])) > 1.0  # it drove 1.2 m
+    for kind, tolerance in (("mjx", 0.05), ("contact", 0.1)):
+        assert runs[kind]["simulated_on"] == kind
+        states = runs[kind]["trajectories"]["hold"][0].states
+        np.testing.assert_allclose(states[:, :2], kinematic[:, :2], atol=tolerance)
+        np.testing.assert_allclose(states[:, 5:], kinematic[:, 5:], atol=tolerance)
+        assert np.all(np.isfinite(runs[kind]["trajectories"]["learned"][0].states))
     with pytest.raises(ValueError, match="not a twin"):
         study.run_obstacle_study({"hold": hold}, horizon=1, n_steps=30, scenarios=[scenario],
                                  plant="diffdrive-smooth", simulator=get_plant("diffdrive", "mjx"))

@@ -3,10 +3,11 @@
 A :class:`Scenario` is a reference path at 0.4 m/s with static obstacles ``[ox, oy, r]``: seeded
 straight and curved paths with obstacles placed on them at random, or a user path CSV with an
 obstacle CSV. The policy state holds one obstacle (``plants.diffdrive``), so the simulation runs a
-*world* plant whose state holds the robot (on the analytic model or its MJX twin) and every
-obstacle and whose observation is the policy state of the obstacle of least clearance. Learned
-policies run all scenarios in one compiled, vmapped scan; step-wise controllers (IPOPT) run
-scenario by scenario. ``run_obstacle_study`` is the entry point; it returns (and writes) the
+*world* plant whose state holds the robot (on the analytic model, its MJX twin or its MuJoCo
+contact twin) and every obstacle and whose observation is the policy state of the obstacle of
+least clearance. Learned policies run all scenarios in one compiled, vmapped scan (step by step
+on a contact twin, which steps on the host); step-wise controllers (IPOPT) run scenario by
+scenario. ``run_obstacle_study`` is the entry point; it returns (and writes) the
 metrics and draws Fig. 9-kind plots.
 """
 from __future__ import annotations
@@ -144,21 +145,26 @@ def load_scenario(path_file: str | FilePath, obstacle_file: str | FilePath, n_ro
 
 
 # --------------------------------------------------------------------------- simulation
+def on_host(plant: Plant) -> bool:
+    """Whether ``plant`` steps outside JAX (a MuJoCo contact twin): numpy, no jit, no vmap."""
+    return plant.dynamics_kind == "contact"
+
+
 def world_plant(plant: Plant, n_obstacles: int) -> Plant:
     """``plant`` in a world of ``n_obstacles``: simulation state [s, ox_1..K, oy_1..K, r_1..K] with
-    ``s`` the plant's own simulation state (analytic or MJX). It observes the policy state of the
-    obstacle of least clearance and moves the robot by the plant's own step; the one obstacle inside
-    ``s`` only feeds the plant's observation, which this replaces, so it never matters."""
-    k = n_obstacles
+    ``s`` the plant's own simulation state (analytic, MJX or contact). It observes the policy state
+    of the obstacle of least clearance and moves the robot by the plant's own step; the one obstacle
+    inside ``s`` only feeds the plant's observation, which this replaces, so it never matters."""
+    k, xp = n_obstacles, np if on_host(plant) else jnp
 
     def observe(world):
         robot = plant.observe(world[:-3 * k])
         ox, oy, r = world[-3 * k:-2 * k], world[-2 * k:-k], world[-k:]
-        j = jnp.argmin(jnp.hypot(ox - robot[0], oy - robot[1]) - r)
+        j = xp.argmin(xp.hypot(ox - robot[0], oy - robot[1]) - r)
         return with_obstacle(robot, (ox[j], oy[j]), r[j])
 
     def step(world, u):
-        return jnp.concatenate([plant.step(world[:-3 * k], u), world[-3 * k:]])
+        return xp.concatenate([plant.step(world[:-3 * k], u), world[-3 * k:]])
 
     return replace(plant, name=f"{plant.name}-world", step=step, observe=observe)
 
@@ -168,7 +174,7 @@ def world_state(plant: Plant, x0, obstacles: np.ndarray, n_obstacles: int) -> np
     ``x0`` (obstacles padded with stand-ins ``NO_OBSTACLE`` m away)."""
     pad = np.tile([x0[0], x0[1] + NO_OBSTACLE, 0.0], (n_obstacles - len(obstacles), 1))
     ox, oy, r = np.concatenate([obstacles.reshape(-1, 3), pad]).T
-    return np.concatenate([np.asarray(plant.embed(jnp.asarray(x0, jnp.float32)), float), ox, oy, r])
+    return np.concatenate([np.asarray(plant.embed(np.asarray(x0, float)), float), ox, oy, r])
 
 
 def scenario_plant(world: Plant, plant: Plant, scenario: Scenario, n_obstacles: int) -> Plant:
@@ -176,12 +182,12 @@ def scenario_plant(world: Plant, plant: Plant, scenario: Scenario, n_obstacles: 
     obstacles, for the step-by-step ``simulate_controller``."""
     embed = lambda x: world_state(plant, x, scenario.obstacles, n_obstacles)
     return replace(world, embed=embed,
-                   initial_state=lambda r0: np.asarray(world.observe(jnp.asarray(embed(plant.initial_state(r0)))), float))
+                   initial_state=lambda r0: np.asarray(world.observe(embed(plant.initial_state(r0))), float))
 
 
 def _run_controller(plant, world, step_fn, controller, scenarios, tables, horizon, n_steps, k):
     """Trajectories (and extra statistics) of one controller on every scenario, ``plant`` moving the robot."""
-    if isinstance(controller, Controller):
+    if isinstance(controller, Controller) and not on_host(plant):
         s0s = np.stack([world_state(plant, plant.initial_state(t[0]), sc.obstacles, k) for sc, t in zip(scenarios, tables)])
         runs = simulate_policy_batch(world, controller.policy, controller.params, s0s, tables, horizon, n_steps)
         return runs, [{} for _ in runs]
@@ -315,7 +321,8 @@ def run_obstacle_study(controllers: dict, n_scenarios: int = 100, seed: int = 0,
         counted, not raised). Costs, metrics and IPOPT's model are the analytic plant of
         :func:`study_plant`.
       simulator: the plant that moves the robot, of the same task (default: that analytic plant;
-        e.g. its MJX twin ``get_plant(name, "mjx")``).
+        its MJX twin ``get_plant(name, "mjx")``, or a contact twin of ``plants.contact``, on which
+        learned controllers too run step by step).
       n_scenarios, seed: the seeded scenarios of :func:`make_scenarios` (ignored if ``scenarios``).
       out_dir: where ``obstacles.json`` and the plots of the first ``n_plots`` scenarios go (None:
         nothing is written).
@@ -331,10 +338,10 @@ def run_obstacle_study(controllers: dict, n_scenarios: int = 100, seed: int = 0,
     scenarios = scenarios or make_scenarios(n_scenarios, seed, n_steps, n_rows)
     k = max(1, max(len(sc.obstacles) for sc in scenarios))
     simulator = simulator or plant
-    if simulator.name != plant.name:
+    if simulator.name not in (plant.name, f"{plant.name}-contact"):
         raise ValueError(f"simulator {simulator.name!r} is not a twin of {plant.name!r}: the tasks differ")
     world = world_plant(simulator, k)
-    step_fn = jax.jit(world.step)
+    step_fn = world.step if on_host(simulator) else jax.jit(world.step)
     tables = np.stack([plant.reference_from_path(sc.path, n_rows) for sc in scenarios])
     result = {"plant": plant.name, "simulated_on": simulator.dynamics_kind,
               "scenarios": [{"name": sc.name, "obstacles": sc.obstacles.tolist()} for sc in scenarios],

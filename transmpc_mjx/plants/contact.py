@@ -27,7 +27,7 @@ TIMESTEP = 0.002            # s: contact dynamics need a finer step than the MJX
 TYRE_FRICTION = (1.0, 0.005, 0.0001)
 STEER_KP, STEER_KV = 20000.0, 250.0   # N m / rad, N m s / rad: turns the wheels against tyre scrub
 WHEEL_KV = 200.0  # N m s / rad: robot wheel servos stiff enough to turn against tyre scrub
-TWINS = ("vehicle-contact", "diffdrive-contact")
+TWINS = ("vehicle-contact", "diffdrive-contact", "diffdrive-smooth-contact")
 
 
 def _free_chassis(spec: mujoco.MjSpec, tyres, frictionless=()) -> None:
@@ -150,10 +150,10 @@ def _vehicle_twin() -> tuple[Plant, callable]:
     return plant, step_fn
 
 
-def _diffdrive_twin() -> tuple[Plant, callable]:
+def _diffdrive_twin(variant: str = "diffdrive") -> tuple[Plant, callable]:
     from transmpc_mjx.plants.diffdrive import make_diffdrive
 
-    task = make_diffdrive()
+    task = make_diffdrive(variant)
     model = diffdrive_contact_spec().compile()
     radius = float(model.geom("tyre_left").size[0])
     half_track = float(model.body("wheel_left").pos[1])
@@ -180,14 +180,15 @@ def _diffdrive_twin() -> tuple[Plant, callable]:
         return ctrl
 
     step_fn = _stepper(model, ctrl_law, task.dt, 3)
-    plant = dataclasses.replace(task, name="diffdrive-contact", dynamics=None, dynamics_kind="contact",
+    plant = dataclasses.replace(task, name=f"{variant}-contact", dynamics=None, dynamics_kind="contact",
                                 step=step_fn, observe=observe, embed=embed, extra={**task.extra, "model": model})
     return plant, step_fn
 
 
 def contact_twin(name: str) -> tuple[Plant, callable]:
-    """The contact twin ``name`` ("vehicle-contact" or "diffdrive-contact") and its host step."""
-    builders = {"vehicle-contact": _vehicle_twin, "diffdrive-contact": _diffdrive_twin}
+    """The contact twin ``name`` (one of ``TWINS``) and its host step."""
+    builders = {"vehicle-contact": _vehicle_twin, "diffdrive-contact": _diffdrive_twin,
+                "diffdrive-smooth-contact": lambda: _diffdrive_twin("diffdrive-smooth")}
     if name not in builders:
         raise ValueError(f"unknown contact twin {name!r}; available: {', '.join(TWINS)}")
     return builders[name]()
