@@ -5,7 +5,9 @@ token t it takes one gradient step on the self-supervised reconstruction loss
 ½‖f(k_t) - v_t‖² (k, v: learned training and label views of the token, k after a causal conv 4),
 with step size inner_lr · sigmoid(θ_lr x_t) (inner_lr 1e-3, the paper's "core test-time learning
 rate aligned with the baseline learning rate"), then answers the test view: z_t = f(q_t; W_t).
-The update is an online ``lax.scan`` over tokens with ``jax.grad`` inside; each direction has its
+The update is an online ``lax.scan`` over tokens with ``jax.grad`` inside, its step
+rematerialised (``benchmarks/policy_memory.py``: the paper-batch gradient needs 15.7 GB instead of
+39.7 GB, with the same actions and gradients equal to float32 rounding); each direction has its
 own views and initial model (W_0, b_0); the summed directions are gated and projected as in the
 TTT paper's Mamba-style backbone.
 """
@@ -57,6 +59,7 @@ class TTTLinear(nn.Module):
         grad_per_head = jax.vmap(jax.grad(reconstruction_loss))
         apply_per_head = jax.vmap(inner_model)
 
+        @jax.checkpoint  # the backward pass keeps only each token's inner model: 40 -> 16 GB at the paper batch
         def step(model, token):
             q_t, k_t, v_t, eta_t = token
             grads = grad_per_head(model, k_t, v_t, ln_scale, ln_bias)
