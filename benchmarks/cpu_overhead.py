@@ -1,7 +1,8 @@
 """Where the batch-1 CPU latency goes: jax call overhead against XLA compute, per model size.
 
 For each size (random parameters, perturbed so that no zero bias or unit scale can be folded
-away: beyond that the cost of a fixed-shape program does not depend on their values) and N = N_max, in one process, median microseconds of:
+away: beyond that the cost of a fixed-shape program does not depend on their values) and
+N = N_max, in one process, median microseconds of:
 
   noop           a jitted function of the same three inputs doing almost nothing: the floor of one
                  jax call (dispatch, argument handling, output buffer)

@@ -15,7 +15,7 @@ import _common as c
 import jax
 import jax.numpy as jnp
 
-from transmpc_mjx.policies import list_policies
+from transmpc_mjx.policies import count_parameters, list_policies
 
 
 def gradient_memory(preset: str, policy_name: str, batch: int | None, seed: int = 0) -> dict:
@@ -30,7 +30,7 @@ def gradient_memory(preset: str, policy_name: str, batch: int | None, seed: int 
         return jnp.mean(actions ** 2)
 
     _, cost = c.compile_with_cost(jax.jit(jax.grad(loss)), params)
-    return {"policy": policy_name, "batch": batch, "parameters": sum(leaf.size for leaf in jax.tree.leaves(params)),
+    return {"policy": policy_name, "batch": batch, "parameters": count_parameters(params),
             "temp_GB": cost["temp_bytes"] / 1e9 if cost["temp_bytes"] is not None else None}
 
 

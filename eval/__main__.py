@@ -72,7 +72,7 @@ def resolve_plant(name: str | None, learned: dict, contact_ok: bool = False):
     contact twin) and the analytic plant IPOPT plans with.
 
     Default: the checkpoints' plant. ``<plant>-contact`` asks for the MuJoCo contact twin of
-    ``transmpc_mjx.plants.contact`` (closed loop only), ``<plant>-mjx`` for its MJX twin; IPOPT then
+    ``transmpc_mjx.plants.contact`` (closed loop and obstacles), ``<plant>-mjx`` for its MJX twin; IPOPT then
     plans on ``<plant>``'s analytic model.
     """
     from transmpc_mjx.plants import get_plant
@@ -197,17 +197,11 @@ def _sweep_argument(p, flag="--horizons"):
 def run_obstacles(args, out: Path) -> str:
     from transmpc_mjx.evaluation import obstacles as study
     from transmpc_mjx.mpc import IpoptMPC
-    from transmpc_mjx.plants import get_plant
 
-    name, simulator = args.plant, None  # a twin moves the robot; costs, metrics and IPOPT stay analytic
-    if name and name.endswith(CONTACT_SUFFIX):
-        from transmpc_mjx.plants.contact import contact_twin
-
-        simulator, _ = contact_twin(name)
-        name = name[: -len(CONTACT_SUFFIX)]
-    elif name and name.endswith(MJX_SUFFIX):
-        name = name[: -len(MJX_SUFFIX)]
-        simulator = get_plant(name, "mjx")
+    name = simulator = None  # a twin moves the robot; costs, metrics and IPOPT stay analytic
+    if args.plant:  # the study itself checks the checkpoints against the plant
+        simulator, _, model = resolve_plant(args.plant, {}, contact_ok=True)
+        name = model.name
     controllers = dict(load_learned(args.checkpoint))
     if len(args.paths) != len(args.obstacles):
         raise ValueError(f"--paths and --obstacles pair up: got {len(args.paths)} path and "
