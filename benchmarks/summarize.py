@@ -29,10 +29,11 @@ def summarize(folder: Path) -> None:
                       f"(flops) / {g(w['floor_bytes_s'])} s (bytes); measured {g(w['measured_s'])} s = "
                       f"{g(w['over_floor'], 3)}x floor, {g(w['of_f32_default_rate'], 3)} of the f32 rate")
         elif path.name.startswith("train"):
-            print(f"  {r['policy']} {r['dynamics']} {r['parameters']} params, batch {r['batch']}: "
+            print(f"  {r['policy']} {r['dynamics']} unroll {r.get('rollout_unroll', 1)} {r.get('model', {}).get('dtype', 'float32')} "
+                  f"{r['parameters']} params, batch {r['batch']}: "
                   f"{g(r['steps_per_s'])} steps/s, {g(r['samples_per_s'])} samples/s, {g(r['env_steps_per_s'])} env steps/s, "
                   f"step {g(r['step_ms'])} ms (sample {g(r.get('sample_ms'))}, learn {g(r.get('learn_ms'))}); "
-                  f"first chunk {g(r['first_chunk_s'], 3)} s")
+                  f"compile {g(r.get('compile_s', r.get('first_chunk_s')), 3)} s")
             for op in r.get("top_ops", [])[:8]:
                 print(f"    {g(op['share'], 2):>6}  {g(op['ms'])} ms  {op['op']}")
         elif path.name.startswith("batch_throughput"):

@@ -8,6 +8,8 @@ the model sizes are the preset's (baselines read the keys they know: d_embed, d_
 from __future__ import annotations
 
 import collections
+import contextlib
+import fcntl
 import gzip
 import json
 import time
@@ -17,20 +19,35 @@ import _common as c
 import jax
 
 
-def time_chunks(trainer, state, n_chunks: int):
-    """Compile seconds (first chunk, its iterations included), seconds of each of ``n_chunks`` chunks
-    after it, and the final state."""
+def time_chunks(trainer, state, n_chunks: int, lock_file: str | None = None):
+    """(compile seconds, the compiled chunk, seconds of the warm-up chunk and of each of ``n_chunks``
+    timed chunks after it, the final state). Everything that runs on the device holds ``lock_file``."""
     start = time.perf_counter()
-    state, _ = trainer.run_chunk(state)
-    jax.block_until_ready(state)
-    first = time.perf_counter() - start
+    run_chunk = trainer.run_chunk.lower(state).compile()
+    compile_s = time.perf_counter() - start
     seconds = []
-    for _ in range(n_chunks):
-        start = time.perf_counter()
-        state, summary = trainer.run_chunk(state)
-        jax.block_until_ready((state, summary))
-        seconds.append(time.perf_counter() - start)
-    return first, seconds, state
+    with exclusive(lock_file):
+        for _ in range(1 + n_chunks):
+            start = time.perf_counter()
+            state, summary = run_chunk(state)
+            jax.block_until_ready((state, summary))
+            seconds.append(time.perf_counter() - start)
+    return compile_s, run_chunk, seconds[0], seconds[1:], state
+
+
+@contextlib.contextmanager
+def exclusive(lock_file: str | None):
+    """Hold an exclusive lock on ``lock_file`` (none: no lock): benchmarks started side by side
+    compile in parallel and take turns on the GPU for their timed part."""
+    if lock_file is None:
+        yield
+        return
+    with open(lock_file, "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def phase_times(trainer, state, repeats: int, phases: set[str]) -> dict:
@@ -82,32 +99,38 @@ def main() -> None:
                    help="phases to jit and time apart (comma list of sample, learn; '' for none)")
     p.add_argument("--repeats", type=int, default=20, help="repeats of each phase timed apart")
     p.add_argument("--profile", help="write a jax.profiler trace of one chunk to this folder")
+    p.add_argument("--lock", help="time only while holding an exclusive lock on this file (compile outside it)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=JSON",
+                   help="config override as in python -m train, e.g. --set rollout_unroll=20")
     args = c.parse(p, {"preset": "tiny", "chunks": 2, "repeats": 3})
     from transmpc_mjx.policies import count_parameters
-    from transmpc_mjx.training import build, preset_config
+    from transmpc_mjx.training import build, parse_overrides, preset_config
 
     base = preset_config(args.preset)
     chunk = args.chunk or base.chunk
     # steps only shapes the learning-rate schedule here; keep the preset's, rounded to the chunk
-    overrides = {"chunk": chunk, "checkpoint_every": chunk, "steps": chunk * max(1, base.steps // chunk)}
+    overrides = {"chunk": chunk, "checkpoint_every": chunk, "steps": chunk * max(1, base.steps // chunk),
+                 **parse_overrides(args.set)}
     config = preset_config(args.preset, plant=args.plant, dynamics=args.dynamics, policy=args.policy, **overrides)
     policy, trainer = build(config)
     state = trainer.init(jax.random.PRNGKey(config.seed))
-    first, seconds, state = time_chunks(trainer, state, args.chunks)
+    compile_s, run_chunk, warm_up, seconds, state = time_chunks(trainer, state, args.chunks, args.lock)
     per_step = sorted(seconds)[len(seconds) // 2] / config.chunk
     row = {"preset": args.preset, "policy": args.policy, "dynamics": args.dynamics,
+           "rollout_unroll": config.rollout_unroll, "model": config.model,
            "parameters": count_parameters(state.params), "chunk": config.chunk, "batch": config.batch_size,
            "n_envs": config.n_envs, "steps_per_s": 1 / per_step, "samples_per_s": config.batch_size / per_step,
            "env_steps_per_s": config.n_envs / per_step, "step_ms": 1e3 * per_step,
-           "first_chunk_s": first, "compile_s_estimate": first - config.chunk * per_step,
+           "compile_s": compile_s, "warm_up_chunk_s": warm_up,
            "chunk_seconds": seconds}
-    row.update(phase_times(trainer, state, args.repeats, {s for s in args.phases.split(",") if s}))
+    with exclusive(args.lock):
+        row.update(phase_times(trainer, state, args.repeats, {s for s in args.phases.split(",") if s}))
     if "sample_ms" in row and "learn_ms" in row:
         row["rest_ms"] = row["step_ms"] - row["sample_ms"] - row["learn_ms"]
     if args.profile:
         try:  # a profiler failure (no CUPTI, ...) must not lose the throughput numbers
-            with jax.profiler.trace(args.profile, create_perfetto_trace=True):
-                state, summary = trainer.run_chunk(state)
+            with exclusive(args.lock), jax.profiler.trace(args.profile, create_perfetto_trace=True):
+                state, summary = run_chunk(state)
                 jax.block_until_ready((state, summary))
             row["profile"] = args.profile
             row["top_ops_source"], row["top_ops"] = top_ops(args.profile)
@@ -116,8 +139,8 @@ def main() -> None:
         except Exception as error:  # noqa: BLE001
             row["profile_error"] = f"{type(error).__name__}: {error}"[:500]
             print(f"profile failed: {row['profile_error']}")
-    c.print_table([row], ["policy", "dynamics", "parameters", "batch", "n_envs", "steps_per_s", "samples_per_s",
-                          "step_ms", "sample_ms", "learn_ms", "rest_ms", "compile_s_estimate"])
+    c.print_table([row], ["policy", "dynamics", "rollout_unroll", "parameters", "batch", "n_envs", "steps_per_s", "samples_per_s",
+                          "step_ms", "sample_ms", "learn_ms", "rest_ms", "compile_s"])
     c.write_json(args.out, args, row)
 
 

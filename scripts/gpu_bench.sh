@@ -3,6 +3,8 @@
 #   ceilings        matmul rates (f32 default / tf32 / full f32 / bf16), copy bandwidth, FLOPs and
 #                   bytes of a learning step and a batched inference, time over floor
 #   train_analytic  paper preset, analytic dynamics, with a profile of one chunk (top ops)
+#   train_unroll    the same with the 20-step rollout unrolled (rollout_unroll=20), profiled
+#   train_unroll_bf16  unrolled, and the encoder's matmuls in bfloat16 (mixed precision)
 #   batch           batch 1..1e6 sequences/s in f32 and bf16, bf16 accuracy (trained parameters)
 #   train_mjx       paper preset through MJX (compile ~90 s, short timed chunks)
 #   mlp bigru mamba ttt   the baselines' training throughput at the paper preset's sizes
@@ -12,11 +14,14 @@
 # Usage: bash scripts/gpu_bench.sh [CHECKPOINT_DIR]    (default checkpoints/vehicle-transmpc-paper)
 #   QUICK=1   tiny sizes on any machine (CPU smoke run of this script)
 #   ONLY="batch mlp"   run just these benchmarks;  BUDGET=600  a longer budget
+#   PARALLEL=1  start the training-throughput benchmarks together: they compile side by side on
+#               the CPU and take turns on the GPU (train_throughput.py --lock), so the card runs one
+#               timed part at a time; the budget does not apply to them
 set -u
 # everything in one function, so bash has parsed the whole file before it runs any of it
 main() {
 CKPT=${1:-checkpoints/vehicle-transmpc-paper}
-QUICK=${QUICK:-0}; BUDGET=${BUDGET:-240}; ONLY=${ONLY:-}
+QUICK=${QUICK:-0}; BUDGET=${BUDGET:-240}; ONLY=${ONLY:-}; PARALLEL=${PARALLEL:-0}
 START=$(date +%s)
 export OUT=${OUT:-/tmp/out} PYTHONUNBUFFERED=1
 mkdir -p "$OUT"
@@ -37,12 +42,15 @@ if [ "$QUICK" = 1 ]; then  # also hide casadi, as on the GPU machine, so no benc
   export PYTHONPATH=/tmp/gpu_bench_nocasadi:$PYTHONPATH
   Q=--quick; TRAIN="--chunk 10 --chunks 1 --repeats 2"; MJX="--chunk 2 --chunks 1"; BASE="--chunk 10 --chunks 1"
   BATCH="--max-batch 100 --micro-batch 32 --accuracy-count 64"; PRESET=tiny
+  BF16_MODEL='{"d_embed":16,"n_heads":2,"d_ff":16,"n_layers":1,"dtype":"bfloat16"}'
 else
   Q=; TRAIN="--chunk 100 --chunks 3 --repeats 20"; MJX="--chunk 10 --chunks 2"; BASE="--chunk 50 --chunks 2"
   BATCH="--max-batch 1000000 --factor 10"; PRESET=paper
+  BF16_MODEL='{"d_embed":256,"n_heads":4,"d_ff":256,"n_layers":3,"dtype":"bfloat16"}'
 fi
 
 STATUS=0
+LOCK="--lock $OUT/gpu.lock"
 bench() {  # bench NAME ESTIMATE_SECONDS core|optional COMMAND...
   local name=$1 estimate=$2 kind=$3; shift 3
   local now=$(( $(date +%s) - START ))
@@ -52,25 +60,41 @@ bench() {  # bench NAME ESTIMATE_SECONDS core|optional COMMAND...
     return
   fi
   echo "[$(date -u +%T) +${now}s] START $name: $*"
+  if [ "$PARALLEL" = 1 ] && [[ " $* " == *" $LOCK "* ]]; then run_bench "$name" "$estimate" "$@" & return; fi
+  run_bench "$name" "$estimate" "$@"
+}
+run_bench() {  # run_bench NAME ESTIMATE_SECONDS COMMAND...
+  local name=$1 estimate=$2; shift 2
   local limit=$(( 3 * estimate + 60 )); [ "$QUICK" = 1 ] && limit=1800  # CPU compiles are slow
-  timeout $limit "$@" > "$OUT/$name.log" 2>&1
+  local take_turn=()  # in parallel mode a benchmark without --lock holds the lock all through
+  if [ "$PARALLEL" = 1 ]; then
+    limit=$(( limit + 300 ))  # waiting for the others' turns counts
+    [[ " $* " == *" $LOCK "* ]] || take_turn=(flock "$OUT/gpu.lock")
+  fi
+  timeout $limit "${take_turn[@]}" "$@" > "$OUT/$name.log" 2>&1
   local rc=$?
   tail -n 25 "$OUT/$name.log"
   echo "[$(date -u +%T) +$(( $(date +%s) - START ))s] END $name rc=$rc"
-  [ $rc = 0 ] || STATUS=1
+  [ $rc = 0 ] || { echo "$name failed (rc $rc)" >> "$OUT/failed.txt"; }
 }
 
 bench ceilings 40 core python3 benchmarks/gpu_ceilings.py $Q --preset $PRESET --run-dir "$CKPT" --out "$OUT/gpu_ceilings.json"
 # the learning step alone is timed by gpu_ceilings; here the sampling phase and a profile
 bench train_analytic 50 core python3 benchmarks/train_throughput.py $Q --preset $PRESET --dynamics analytic $TRAIN \
-  --phases sample --profile /tmp/profile_analytic --out "$OUT/train_analytic.json"
+  --phases sample --profile /tmp/profile_analytic --out "$OUT/train_analytic.json" $LOCK
+bench train_unroll 80 core python3 benchmarks/train_throughput.py $Q --preset $PRESET --dynamics analytic $TRAIN \
+  --phases '' --set rollout_unroll=20 --profile /tmp/profile_unroll --out "$OUT/train_unroll.json" $LOCK
+bench train_unroll_bf16 80 core python3 benchmarks/train_throughput.py $Q --preset $PRESET --dynamics analytic $TRAIN \
+  --phases '' --set rollout_unroll=20 --set "model=$BF16_MODEL" --out "$OUT/train_unroll_bf16.json" $LOCK
 bench batch 60 core python3 benchmarks/batch_throughput.py $Q --run-dir "$CKPT" $BATCH --out "$OUT/batch_throughput.json"
 bench train_mjx 110 core python3 benchmarks/train_throughput.py $Q --preset $PRESET --dynamics mjx $MJX --phases '' \
-  --out "$OUT/train_mjx.json"
+  --out "$OUT/train_mjx.json" $LOCK
 for policy in mlp bigru mamba ttt; do
   bench "$policy" 30 optional python3 benchmarks/train_throughput.py $Q --preset $PRESET --policy "$policy" $BASE --phases '' \
-    --out "$OUT/train_$policy.json"
+    --out "$OUT/train_$policy.json" $LOCK
 done
+wait
+[ -f "$OUT/failed.txt" ] && { cat "$OUT/failed.txt"; STATUS=1; }
 
 echo "[$(date -u +%T) +$(( $(date +%s) - START ))s] all done (status $STATUS)"
 python3 benchmarks/summarize.py "$OUT"

@@ -148,3 +148,38 @@ def test_paper_size_parameters_match_transformer(name, plant):
     reference, count = parameters("transmpc"), parameters(name)
     print(f"{name}: {count:,} parameters at paper size (transmpc {reference:,})")
     assert abs(count / reference - 1.0) <= 0.2
+
+
+def test_unrolled_rollout_matches_the_loop(plant):
+    """rollout_unroll (a GPU speed option) changes the program, not the cost or its gradient."""
+    states, references = sample_inputs(jax.random.PRNGKey(7), plant, 4)
+    actions = 0.5 * jax.random.uniform(jax.random.PRNGKey(8), (4, N_MAX, plant.n_u), minval=-1, maxval=1) \
+        * jnp.asarray(plant.u_high)
+    horizons = jnp.array([1, 3, 6, N_MAX])
+
+    def total(acts, unroll):
+        return jax.vmap(lambda s, a, r, h: rollout_cost(plant, s, a, r, h, unroll)[0])(states, acts, references,
+                                                                                       horizons).sum()
+    for unroll in (1, N_MAX):
+        value, grad = jax.jit(jax.value_and_grad(total), static_argnums=1)(actions, unroll)
+        if unroll == 1:
+            reference_value, reference_grad = value, grad
+    np.testing.assert_allclose(value, reference_value, rtol=1e-6)
+    np.testing.assert_allclose(grad, reference_grad, rtol=1e-5, atol=1e-7)
+    assert np.any(np.asarray(grad) != 0)
+
+
+def test_bfloat16_transmpc_follows_float32(plant):
+    """Mixed precision (model dtype bfloat16) keeps the float32 parameters and stays within
+    bfloat16 rounding of the float32 policy's actions."""
+    f32 = make_policy("transmpc", plant, N_MAX, **SIZES)
+    bf16 = make_policy("transmpc", plant, N_MAX, **SIZES, dtype="bfloat16")
+    params = f32.init(jax.random.PRNGKey(0))
+    assert jax.tree.structure(params) == jax.tree.structure(bf16.init(jax.random.PRNGKey(0)))
+    states, references = sample_inputs(jax.random.PRNGKey(2), plant, 16)
+    run = lambda policy: np.asarray(jax.vmap(policy.apply, in_axes=(None, 0, 0, None))(params, states, references, 6))
+    u32, u16 = run(f32), run(bf16)
+    assert u16.dtype == np.float32
+    span = np.asarray(plant.u_high) - np.asarray(plant.u_low)
+    error = np.abs(u16 - u32)[:, :6] / span
+    assert 0 < error.max() < 0.02

@@ -6,7 +6,6 @@ bar and prints a closed-loop summary.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -38,18 +37,10 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def make_config(args):
-    from transmpc_mjx.training import preset_config
+    from transmpc_mjx.training import parse_overrides, preset_config
 
     overrides = {"plant": args.plant, "policy": args.policy, "dynamics": args.dynamics,
-                 "steps": args.steps, "seed": args.seed}
-    for item in args.set:
-        key, sep, value = item.partition("=")
-        if not sep:
-            raise ValueError(f"--set expects KEY=VALUE, got {item!r}")
-        try:
-            overrides[key] = json.loads(value)
-        except json.JSONDecodeError:
-            overrides[key] = value
+                 "steps": args.steps, "seed": args.seed, **parse_overrides(args.set)}
     base = preset_config(args.preset)
     steps = overrides["steps"] or base.steps
     chunk = overrides.get("chunk", base.chunk)

@@ -12,7 +12,7 @@ def horizon_mask(horizon, n_max: int):
     return jnp.arange(n_max) < horizon
 
 
-def rollout_cost(plant: Plant, s0, actions, reference, horizon):
+def rollout_cost(plant: Plant, s0, actions, reference, horizon, unroll: int = 1):
     """V and the predicted policy states for a padded action sequence.
 
     Args:
@@ -21,6 +21,9 @@ def rollout_cost(plant: Plant, s0, actions, reference, horizon):
       actions: (n_max, n_u) actions u_t .. u_{t+n_max-1}; rows >= horizon are ignored.
       reference: (n_max, n_ref) tokens r_{t+1} .. r_{t+n_max}.
       horizon: N in 1..n_max (traced).
+      unroll: steps per iteration of the compiled loop (``lax.scan``'s unroll); n_max writes the
+        rollout out straight, so XLA fuses across steps instead of launching each step's small
+        kernels in turn (the same values; slower to compile, so not for MJX plants).
     Returns:
       (V, xs): the cost summed over the first N steps, and the (n_max, n_x) states x_1..x_{n_max}
       (rows >= N are the free response to zero input and carry no cost).
@@ -35,5 +38,5 @@ def rollout_cost(plant: Plant, s0, actions, reference, horizon):
         x_next = plant.observe(s_next)
         return s_next, (jnp.where(real, plant.jax_cost(x_next, r, u), 0.0), x_next)
 
-    _, (costs, xs) = jax.lax.scan(step, s0, (actions, reference, mask))
+    _, (costs, xs) = jax.lax.scan(step, s0, (actions, reference, mask), unroll=unroll)
     return costs.sum(), xs

@@ -161,14 +161,30 @@ def sample_obstacle(key, table, start):
     return jnp.where((kind > 0) & clear, centre, far), radius
 
 
-def sample_initial_state(key, table):
-    """Training resets: a perturbed start around the first reference row (position +-0.3 m,
-    heading +-0.3 rad, speed +-0.3 m/s, yaw rate +-0.2 rad/s) and an obstacle along the path."""
+# Half-widths of the training resets around the first reference row: px, py (m), heading (rad),
+# speed (m/s), yaw rate (rad/s). Half the resets start near the path; the other half far from it,
+# slow or fast and turned away, as a robot is after a long detour around an obstacle. The near
+# spread alone (the first GPU controller) left that recovery untrained: in 1 of 100 evaluation
+# scenarios the robot, 1.9 m off its path behind an obstacle, spiralled and cut into the next one.
+START_SPREAD_NEAR = (0.3, 0.3, 0.3, 0.3, 0.2)
+START_SPREAD_FAR = (1.0, 1.0, 1.0, 0.4, 0.5)
+
+
+def sample_start(key, table, spread):
+    """The robot perturbed around the first reference row by U[-1, 1] * ``spread`` (px, py, phi, v,
+    w), with an obstacle along the path."""
     k_robot, k_obstacle = jax.random.split(key)
     r0 = table[0]
-    k = jax.random.uniform(k_robot, (5,), minval=-1.0, maxval=1.0)
-    robot = jnp.stack([r0[0] + 0.3 * k[0], r0[1] + 0.3 * k[1], r0[2] + 0.3 * k[2], r0[3] + 0.3 * k[3], 0.2 * k[4]])
+    k = jnp.asarray(spread) * jax.random.uniform(k_robot, (5,), minval=-1.0, maxval=1.0)
+    robot = jnp.stack([r0[0] + k[0], r0[1] + k[1], r0[2] + k[2], r0[3] + k[3], k[4]])
     return with_obstacle(robot, *sample_obstacle(k_obstacle, table, robot))
+
+
+def sample_initial_state(key, table):
+    """Training resets: half with ``START_SPREAD_NEAR``, half with ``START_SPREAD_FAR``."""
+    k_far, k_start = jax.random.split(key)
+    far = jax.random.bernoulli(k_far)
+    return sample_start(k_start, table, jnp.where(far, jnp.array(START_SPREAD_FAR), jnp.array(START_SPREAD_NEAR)))
 
 
 def check_state(x):

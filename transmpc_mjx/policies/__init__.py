@@ -72,9 +72,10 @@ def _register_builtin() -> None:
     from transmpc_mjx.policies import bigru, mamba, mlp, ttt
     from transmpc_mjx.policies.transmpc import TransMPC
 
-    register_policy("transmpc", lambda plant, n_max, d_embed=256, n_heads=4, d_ff=256, n_layers=3, **_: TransMPC(
+    register_policy("transmpc", lambda plant, n_max, d_embed=256, n_heads=4, d_ff=256, n_layers=3,
+                    dtype="float32", **_: TransMPC(
         n_u=plant.n_u, n_max=n_max, u_low=plant.u_low, u_high=plant.u_high,
-        d_embed=d_embed, n_heads=n_heads, d_ff=d_ff, n_layers=n_layers))
+        d_embed=d_embed, n_heads=n_heads, d_ff=d_ff, n_layers=n_layers, dtype=jnp.dtype(dtype)))
     register_policy("mlp", mlp.build)
     register_policy("bigru", bigru.build)
     register_policy("mamba", mamba.build)

@@ -7,7 +7,7 @@ horizon N do not depend on what the padding holds.
 """
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Any, Sequence
 
 import flax.linen as nn
 import jax.numpy as jnp
@@ -23,15 +23,17 @@ class EncoderBlock(nn.Module):
     d_embed: int
     n_heads: int
     d_ff: int
+    dtype: Any = jnp.float32  # matmul precision; parameters, LayerNorm and the residual stay float32
 
     @nn.compact
     def __call__(self, tokens, mask):
         h = nn.LayerNorm()(tokens)
-        tokens = tokens + nn.MultiHeadDotProductAttention(num_heads=self.n_heads, qkv_features=self.d_embed)(
-            h, h, mask=mask)
+        tokens = tokens + nn.MultiHeadDotProductAttention(num_heads=self.n_heads, qkv_features=self.d_embed,
+                                                          dtype=self.dtype, force_fp32_for_softmax=True)(
+            h, h, mask=mask).astype(tokens.dtype)
         h = nn.LayerNorm()(tokens)
-        h = nn.Dense(self.d_embed)(nn.gelu(nn.Dense(self.d_ff)(h)))
-        return tokens + h
+        h = nn.Dense(self.d_embed, dtype=self.dtype)(nn.gelu(nn.Dense(self.d_ff, dtype=self.dtype)(h)))
+        return tokens + h.astype(tokens.dtype)
 
 
 class TransMPC(nn.Module):
@@ -45,6 +47,7 @@ class TransMPC(nn.Module):
     n_heads: int = 4
     d_ff: int = 256
     n_layers: int = 3
+    dtype: Any = jnp.float32  # compute dtype of the encoder's matmuls (bfloat16: mixed precision)
 
     @nn.compact
     def __call__(self, state_features, reference_features, horizon):
@@ -56,7 +59,7 @@ class TransMPC(nn.Module):
         key_valid = jnp.concatenate([jnp.ones(1, bool), valid])
         mask = jnp.broadcast_to(key_valid[None, None, :], (1, self.n_max + 1, self.n_max + 1))
         for i in range(self.n_layers):
-            tokens = EncoderBlock(self.d_embed, self.n_heads, self.d_ff, name=f"block{i}")(tokens, mask)
+            tokens = EncoderBlock(self.d_embed, self.n_heads, self.d_ff, self.dtype, name=f"block{i}")(tokens, mask)
         z = nn.LayerNorm()(tokens[1:])
         z = nn.Dense(self.n_u, name="decode_out")(nn.gelu(nn.Dense(self.d_ff, name="decode_hidden")(z)))
         return squash_to_box(z, self.u_low, self.u_high)

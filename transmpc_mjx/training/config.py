@@ -35,6 +35,8 @@ class TrainConfig:
         log V, which has the same minimiser for each state but weighs states by relative rather
         than absolute suboptimality, so near-reference states (tiny V) are not drowned out by
         large recoveries.
+      rollout_unroll: steps of the N-step rollout per compiled loop iteration (1 loops, n_max
+        unrolls fully: fewer, fused GPU kernels; same values up to float rounding).
       devices: accelerators the environments and minibatch are sharded over (0: all visible);
         changes results only by floating-point reduction order.
     """
@@ -59,11 +61,12 @@ class TrainConfig:
     reset_cost: float = 5.0
     objective: str = "mean_cost"
     devices: int = 0
+    rollout_unroll: int = 1
 
     def __post_init__(self):
         problems = []
         for name in ("n_max", "n_envs", "episode_len", "buffer_size", "batch_size", "steps", "chunk",
-                     "checkpoint_every"):
+                     "checkpoint_every", "rollout_unroll"):
             if int(getattr(self, name)) < 1:
                 problems.append(f"{name} must be >= 1 (got {getattr(self, name)})")
         if self.checkpoint_every % self.chunk:
@@ -111,6 +114,20 @@ PRESETS: dict[str, dict] = {
              "episode_len": 20, "buffer_size": 2048, "batch_size": 64, "steps": 200, "chunk": 100,
              "checkpoint_every": 100},
 }
+
+
+def parse_overrides(items) -> dict:
+    """``["KEY=JSON", ...]`` (the CLIs' ``--set``) as a dict; a value that is not JSON stays a string."""
+    overrides = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"--set expects KEY=VALUE, got {item!r}")
+        try:
+            overrides[key] = json.loads(value)
+        except json.JSONDecodeError:
+            overrides[key] = value
+    return overrides
 
 
 def preset_config(preset: str, **overrides) -> TrainConfig:

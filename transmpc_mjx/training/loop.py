@@ -127,7 +127,7 @@ class Trainer:
     def loss(self, params, states, references, horizons):
         def cost(s, reference, horizon):
             actions = self.policy.apply(params, self.plant.observe(s), reference, horizon)
-            return rollout_cost(self.plant, s, actions, reference, horizon)[0]
+            return rollout_cost(self.plant, s, actions, reference, horizon, self.config.rollout_unroll)[0]
         values = jax.vmap(cost)(states, references, horizons)
         if self.config.objective == "mean_log_cost":
             return jnp.log(values + 1e-6).mean(), values
