@@ -163,9 +163,8 @@ def sample_obstacle(key, table, start):
 
 # Half-widths of the training resets around the first reference row: px, py (m), heading (rad),
 # speed (m/s), yaw rate (rad/s). Half the resets start near the path; the other half far from it,
-# slow or fast and turned away, as a robot is after a long detour around an obstacle. The near
-# spread alone (the first GPU controller) left that recovery untrained: in 1 of 100 evaluation
-# scenarios the robot, 1.9 m off its path behind an obstacle, spiralled and cut into the next one.
+# slow or fast and turned away, as a robot is after a long detour around an obstacle: near starts
+# alone left that recovery untrained (docs/results.md, the diffdrive section).
 START_SPREAD_NEAR = (0.3, 0.3, 0.3, 0.3, 0.2)
 START_SPREAD_FAR = (1.0, 1.0, 1.0, 0.4, 0.5)
 
