@@ -80,7 +80,7 @@ def resolve_plant(name: str | None, learned: dict, contact_ok: bool = False):
     step_fn = None
     if name is not None and name.endswith(CONTACT_SUFFIX):
         if not contact_ok:
-            raise ValueError(f"plant {name!r}: contact twins are supported by closed-loop only")
+            raise ValueError(f"plant {name!r}: contact twins are supported by the closed-loop and obstacles studies only")
         try:
             from transmpc_mjx.plants.contact import contact_twin
         except ImportError as error:

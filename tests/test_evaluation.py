@@ -186,7 +186,7 @@ def test_cli_closed_loop_on_the_contact_twin(tiny_run, tmp_path, capsys):
     assert run["solver_failures"] == 0 and run["finite"] and run["dy"] < 0.5
     code, _, err = run_cli(capsys, "accuracy", "--checkpoint", tiny_run[0], "--plant", "vehicle-contact",
                            "--out", tmp_path)
-    assert code == 2 and "supported by closed-loop only" in err
+    assert code == 2 and "supported by the closed-loop and obstacles studies only" in err
 
 
 def test_cli_export_writes_artifacts_that_reproduce_the_controller(tiny_run, tmp_path, capsys):
