@@ -60,16 +60,17 @@ bench() {  # bench NAME ESTIMATE_SECONDS core|optional COMMAND...
     return
   fi
   echo "[$(date -u +%T) +${now}s] START $name: $*"
-  if [ "$PARALLEL" = 1 ] && [[ " $* " == *" $LOCK "* ]]; then run_bench "$name" "$estimate" "$@" & return; fi
+  if [ "$PARALLEL" = 1 ] && takes_turns "$@"; then run_bench "$name" "$estimate" "$@" & return; fi
   run_bench "$name" "$estimate" "$@"
 }
+takes_turns() { [[ " $* " == *" $LOCK "* ]]; }  # the command times its GPU part under the lock itself
 run_bench() {  # run_bench NAME ESTIMATE_SECONDS COMMAND...
   local name=$1 estimate=$2; shift 2
   local limit=$(( 3 * estimate + 60 )); [ "$QUICK" = 1 ] && limit=1800  # CPU compiles are slow
   local take_turn=()  # in parallel mode a benchmark without --lock holds the lock all through
   if [ "$PARALLEL" = 1 ]; then
     limit=$(( limit + 300 ))  # waiting for the others' turns counts
-    [[ " $* " == *" $LOCK "* ]] || take_turn=(flock "$OUT/gpu.lock")
+    takes_turns "$@" || take_turn=(flock "$OUT/gpu.lock")
   fi
   timeout $limit "${take_turn[@]}" "$@" > "$OUT/$name.log" 2>&1
   local rc=$?

@@ -150,6 +150,12 @@ def on_host(plant: Plant) -> bool:
     return plant.dynamics_kind == "contact"
 
 
+def same_task(plant: Plant, simulator: Plant) -> bool:
+    """Whether ``simulator`` is ``plant`` or one of its twins: the MJX and contact twins carry
+    their task's ``extra`` (task name and cost options) and its time step."""
+    return simulator.dt == plant.dt and all(simulator.extra.get(k) == v for k, v in plant.extra.items())
+
+
 def world_plant(plant: Plant, n_obstacles: int) -> Plant:
     """``plant`` in a world of ``n_obstacles``: simulation state [s, ox_1..K, oy_1..K, r_1..K] with
     ``s`` the plant's own simulation state (analytic, MJX or contact). It observes the policy state
@@ -338,7 +344,7 @@ def run_obstacle_study(controllers: dict, n_scenarios: int = 100, seed: int = 0,
     scenarios = scenarios or make_scenarios(n_scenarios, seed, n_steps, n_rows)
     k = max(1, max(len(sc.obstacles) for sc in scenarios))
     simulator = simulator or plant
-    if simulator.name not in (plant.name, f"{plant.name}-contact"):
+    if not same_task(plant, simulator):
         raise ValueError(f"simulator {simulator.name!r} is not a twin of {plant.name!r}: the tasks differ")
     world = world_plant(simulator, k)
     step_fn = world.step if on_host(simulator) else jax.jit(world.step)

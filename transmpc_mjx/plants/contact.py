@@ -27,7 +27,6 @@ TIMESTEP = 0.002            # s: contact dynamics need a finer step than the MJX
 TYRE_FRICTION = (1.0, 0.005, 0.0001)
 STEER_KP, STEER_KV = 20000.0, 250.0   # N m / rad, N m s / rad: turns the wheels against tyre scrub
 WHEEL_KV = 200.0  # N m s / rad: robot wheel servos stiff enough to turn against tyre scrub
-TWINS = ("vehicle-contact", "diffdrive-contact", "diffdrive-smooth-contact")
 
 
 def _free_chassis(spec: mujoco.MjSpec, tyres, frictionless=()) -> None:
@@ -185,13 +184,16 @@ def _diffdrive_twin(variant: str = "diffdrive") -> tuple[Plant, callable]:
     return plant, step_fn
 
 
+_BUILDERS = {"vehicle-contact": _vehicle_twin, "diffdrive-contact": _diffdrive_twin,
+             "diffdrive-smooth-contact": lambda: _diffdrive_twin("diffdrive-smooth")}
+TWINS = tuple(_BUILDERS)
+
+
 def contact_twin(name: str) -> tuple[Plant, callable]:
     """The contact twin ``name`` (one of ``TWINS``) and its host step."""
-    builders = {"vehicle-contact": _vehicle_twin, "diffdrive-contact": _diffdrive_twin,
-                "diffdrive-smooth-contact": lambda: _diffdrive_twin("diffdrive-smooth")}
-    if name not in builders:
+    if name not in _BUILDERS:
         raise ValueError(f"unknown contact twin {name!r}; available: {', '.join(TWINS)}")
-    return builders[name]()
+    return _BUILDERS[name]()
 
 
 def write_contact_xml(directory: Path = MJCF_DIR) -> list[Path]:
