@@ -213,7 +213,8 @@ def run_obstacles(args, out: Path) -> str:
         raise ValueError("no controller to evaluate: give --checkpoint run folders and/or --ipopt")
     n_rows = args.steps + max([args.horizon, *(getattr(c, "n_max", 0) for c in controllers.values())]) + 1
     n_seeded = args.scenarios if args.scenarios is not None else (0 if args.paths else 100)
-    scenarios = study.make_scenarios(n_seeded, args.seed, args.steps, n_rows) + [
+    max_offset = study.MAX_OFFSET if args.max_offset is None else args.max_offset
+    scenarios = study.make_scenarios(n_seeded, args.seed, args.steps, n_rows, max_offset) + [
         study.load_scenario(p, o, n_rows) for p, o in zip(args.paths, args.obstacles)]
     if not scenarios:
         raise ValueError("no scenario: --scenarios 0 and no --paths/--obstacles")
@@ -229,6 +230,8 @@ def _obstacles_arguments(p):
     p.add_argument("--ipopt", action="store_true", help="also run IPOPT MPC on the same cost (or list 'ipopt' in --checkpoint)")
     p.add_argument("--scenarios", type=int_at_least(0), help="seeded scenarios (default 100, or 0 with --paths)")
     p.add_argument("--seed", type=int, default=0, help="seed of the scenarios")
+    p.add_argument("--max-offset", type=float, metavar="M",
+                   help="seeded obstacles lie within M m of the path (default 0.25; 0.01: near-symmetric stress set)")
     p.add_argument("--paths", nargs="+", default=[], metavar="CSV", help="user path files t,x,y[,phi][,v]")
     p.add_argument("--obstacles", nargs="+", default=[], metavar="CSV", help="one obstacle file x,y,r per --paths file")
     p.add_argument("--horizon", type=positive_int, default=20, help="horizon N (a learned N_max below it is used instead)")

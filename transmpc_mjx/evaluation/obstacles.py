@@ -65,9 +65,12 @@ def _random_path(rng: np.random.Generator, name: str, n_rows: int) -> Path:
     return curvature_path(name, bump, n_rows)
 
 
-def _place_obstacles(rng: np.random.Generator, path: Path, reach: float) -> np.ndarray:
+MAX_OFFSET = 0.25     # obstacles lie within this of the path (m)
+
+
+def _place_obstacles(rng: np.random.Generator, path: Path, reach: float, max_offset: float) -> np.ndarray:
     """One or two obstacles on the path: at arc length 2 m .. reach - 3 m (3 m apart; at least a
-    0.5 m window for short runs), within 0.25 m of it, radius 0.15-0.4 m."""
+    0.5 m window for short runs), within ``max_offset`` of it, radius 0.15-0.4 m."""
     arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path.rows[:, :2], axis=0).T))])
     low, high = 2.0, max(reach - 3.0, 2.5)
     count = rng.integers(1, 3) if high - low >= 3.0 else 1
@@ -76,13 +79,21 @@ def _place_obstacles(rng: np.random.Generator, path: Path, reach: float) -> np.n
         if count == 1 or np.all(np.diff(s) >= 3.0):
             break
     rows = path.rows[np.searchsorted(arc, s)]
-    offset = rng.uniform(-0.25, 0.25, count)
+    offset = rng.uniform(-max_offset, max_offset, count)
     normal = np.stack([-np.sin(rows[:, 2]), np.cos(rows[:, 2])], axis=1)
     return np.column_stack([rows[:, :2] + offset[:, None] * normal, rng.uniform(0.15, 0.4, count)])
 
 
-def make_scenarios(n: int, seed: int = 0, n_steps: int = N_STEPS, n_rows: int | None = None) -> list[Scenario]:
-    """``n`` seeded scenarios, straight and curved in turn, with obstacles placed on the path."""
+def make_scenarios(n: int, seed: int = 0, n_steps: int = N_STEPS, n_rows: int | None = None,
+                   max_offset: float = MAX_OFFSET) -> list[Scenario]:
+    """``n`` seeded scenarios, straight and curved in turn, with obstacles placed on the path.
+
+    ``max_offset``: the largest distance of an obstacle centre from the path (m); a small one makes
+    a stress set of near-symmetric obstacles, where the two ways round cost almost the same. The
+    draws do not depend on it, so sets of one seed differ only in their offsets.
+    """
+    if not 0 <= max_offset <= 1.0:
+        raise ValueError(f"max_offset must lie in [0, 1] m (got {max_offset})")
     rng = np.random.default_rng(seed)
     reach = n_steps * T * REFERENCE_SPEED
     # short runs still get their obstacle 2-2.5 m ahead: the path must reach it
@@ -90,7 +101,7 @@ def make_scenarios(n: int, seed: int = 0, n_steps: int = N_STEPS, n_rows: int | 
     scenarios = []
     for i in range(n):
         path = _random_path(rng, f"{'straight' if i % 2 == 0 else 'curve'}-{i:03d}", n_rows)
-        obstacles = _place_obstacles(rng, path, reach)
+        obstacles = _place_obstacles(rng, path, reach, max_offset)
         scenarios.append(Scenario(path.name, path, check_obstacles(obstacles, path.rows[0], path.name)))
     return scenarios
 
