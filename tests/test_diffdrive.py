@@ -123,6 +123,17 @@ def test_scenarios_are_seeded_and_obstacles_lie_on_the_path():
         np.testing.assert_allclose(np.hypot(*np.diff(s.path.rows[:, :2], axis=0).T), 0.04, rtol=1e-3)
 
 
+def test_near_symmetric_stress_scenarios_differ_only_in_offsets():
+    default, stress = study.make_scenarios(6, seed=3), study.make_scenarios(6, seed=3, max_offset=0.01)
+    for a, b in zip(default, stress):
+        np.testing.assert_array_equal(a.path.rows, b.path.rows)
+        np.testing.assert_array_equal(a.obstacles[:, 2], b.obstacles[:, 2])
+        assert np.all(distance_to_curve(b.obstacles[:, :2], b.path.curve) <= 0.01 + 1e-9)
+    assert max(distance_to_curve(a.obstacles[:, :2], a.path.curve).max() for a in default) > 0.05
+    with pytest.raises(ValueError, match="max_offset"):
+        study.make_scenarios(2, max_offset=-0.1)
+
+
 def test_world_plant_observes_the_obstacle_of_least_clearance():
     world = study.world_plant(ROBOT, 3)
     x0 = np.array([0.0, 0.0, 0.0, 0.4, 0.0, 0.0, 100.0, 0.0])  # the plant's own obstacle: far away

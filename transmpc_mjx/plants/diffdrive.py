@@ -11,9 +11,6 @@ The radius is the 8th, static component (SPEC lists 7): obstacle sizes vary in t
 evaluation, and the cost and the policy must know the size at hand. The dynamics carry it
 unchanged; with a single obstacle size it is a constant and SPEC's 7-dimensional state remains.
 
-The task is symmetric under reflection about the robot's heading line (``MIRROR``); a policy built
-with ``mirror=True`` uses it to commit to one side of an obstacle dead ahead instead of hedging.
-
 ``dynamics`` and ``stage_cost`` are written once over :mod:`transmpc_mjx.ops` (JAX for training,
 CasADi for IPOPT). The task functions (cost, features, samplers) never call the dynamics, so an
 MJX twin can reuse them with ``dataclasses.replace``.
@@ -38,7 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from transmpc_mjx import references
-from transmpc_mjx.plants.base import Mirror, Plant
+from transmpc_mjx.plants.base import Plant
 from transmpc_mjx.plants.vehicle import reference_from_path
 
 F = 10.0                    # control frequency (Hz)
@@ -131,15 +128,6 @@ def features(x, reference):
     return state_features, reference_features
 
 
-# Reflecting the world about the robot's heading line negates everything "left" and every turn;
-# the kinematics and the cost are unchanged. ``side`` is the obstacle's leftward position: a
-# mirrored policy always sees the obstacle on its left (or dead ahead).
-MIRROR = Mirror(side=3,
-                state_signs=(1.0, -1.0, 1.0, -1.0, 1.0, 1.0),              # v, w, ahead, left, l_c, r
-                reference_signs=(1.0, -1.0, -1.0, 1.0, 1.0, 1.0),          # ahead, left, heading, speeds, l_c
-                action_signs=(1.0, -1.0))                                 # dv, dw
-
-
 def initial_state(r0) -> np.ndarray:
     """Start exactly on the reference with no obstacle: [rx, ry, rphi, rv, 0, 0, NO_OBSTACLE, 0]."""
     return np.array([r0[0], r0[1], r0[2], r0[3], 0.0, 0.0, NO_OBSTACLE, 0.0])
@@ -230,5 +218,5 @@ def make_diffdrive(variant: str = "diffdrive") -> Plant:
         sample_training_reference=sample_training_reference,
         sample_initial_state=sample_initial_state,
         initial_state=initial_state, check_state=check_state,
-        extra={"task": "obstacle_avoidance", **options}, mirror=MIRROR,
+        extra={"task": "obstacle_avoidance", **options},
     )
