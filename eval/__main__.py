@@ -196,7 +196,7 @@ def _sweep_argument(p, flag="--horizons"):
 # ------------------------------------------------------------------------------ obstacles (SPEC §5)
 def run_obstacles(args, out: Path) -> str:
     from transmpc_mjx.evaluation import obstacles as study
-    from transmpc_mjx.mpc import IpoptMPC
+    from transmpc_mjx.mpc import IpoptMPC, IpoptOptions
 
     name = simulator = None  # a twin moves the robot; costs, metrics and IPOPT stay analytic
     if args.plant:  # the study itself checks the checkpoints against the plant
@@ -208,7 +208,7 @@ def run_obstacles(args, out: Path) -> str:
                          f"{len(args.obstacles)} obstacle file(s)")
     plant = study.study_plant(controllers, name)
     if args.ipopt or IPOPT in args.checkpoint:
-        controllers[IPOPT] = IpoptMPC(plant, args.horizon)
+        controllers[IPOPT] = IpoptMPC(plant, args.horizon, IpoptOptions(n_starts=args.starts))
     if not controllers:
         raise ValueError("no controller to evaluate: give --checkpoint run folders and/or --ipopt")
     n_rows = args.steps + max([args.horizon, *(getattr(c, "n_max", 0) for c in controllers.values())]) + 1
@@ -235,6 +235,8 @@ def _obstacles_arguments(p):
     p.add_argument("--paths", nargs="+", default=[], metavar="CSV", help="user path files t,x,y[,phi][,v]")
     p.add_argument("--obstacles", nargs="+", default=[], metavar="CSV", help="one obstacle file x,y,r per --paths file")
     p.add_argument("--horizon", type=positive_int, default=20, help="horizon N (a learned N_max below it is used instead)")
+    p.add_argument("--starts", type=positive_int, default=1,
+                   help="IPOPT initial guesses per solve: the warm start, then random draws in the box (best kept)")
     p.add_argument("--steps", type=positive_int, default=250, help="closed-loop steps per scenario (25 s)")
     p.add_argument("--plots", type=int_at_least(0), default=4, help="scenarios drawn as Fig. 9-kind PNGs")
 

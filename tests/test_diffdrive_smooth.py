@@ -142,8 +142,8 @@ def test_eval_obstacles_cli_end_to_end(tiny_smooth, tmp_path, capsys):
     (tmp_path / "path.csv").write_text("t,x,y\n0,0,0\n10,4,0\n")
     (tmp_path / "obstacles.csv").write_text("x,y,r\n2,0.1,0.3\n")
     report = tmp_path / "report"
-    code = eval_main(["obstacles", "--checkpoint", str(out), "--ipopt", "--scenarios", "2", "--steps", "30",
-                      "--horizon", "8", "--plots", "1", "--paths", str(tmp_path / "path.csv"),
+    code = eval_main(["obstacles", "--checkpoint", str(out), "--ipopt", "--starts", "2", "--scenarios", "2",
+                      "--max-offset", "0.01", "--steps", "30", "--horizon", "8", "--plots", "1", "--paths", str(tmp_path / "path.csv"),
                       "--obstacles", str(tmp_path / "obstacles.csv"), "--out", str(report)])
     assert code == 0, capsys.readouterr().err
     result = json.loads((report / "obstacles.json").read_text())
@@ -154,6 +154,11 @@ def test_eval_obstacles_cli_end_to_end(tiny_smooth, tmp_path, capsys):
         assert summary["runs"] == 3 and summary["horizon"] == 8 and summary["all_inputs_in_bounds"]
         assert summary["collision_runs"] == sum(r["collided"] for r in result["runs"][name])
     assert all(r["solver_failures"] == 0 for r in result["runs"]["ipopt"])
+    assert result["summary"]["ipopt"]["ipopt_options"]["n_starts"] == 2
+    seeded = study.make_scenarios(2, 0, 30, max_offset=0.01)
+    for scenario, recorded in zip(seeded, result["scenarios"]):  # the stress set: obstacles within 1 cm
+        np.testing.assert_allclose(recorded["obstacles"], scenario.obstacles)
+        assert np.all(distance_to_curve(scenario.obstacles[:, :2], scenario.path.curve) <= 0.01 + 1e-9)
     markdown = (report / "obstacles.md").read_text()
     assert "| ipopt | 8 |" in markdown and f"| {out.name} | 8 |" in markdown
     assert len(result["figures"]) == 1 and Path(result["figures"][0]).stat().st_size > 10_000

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import csv
 import json
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path as FilePath
 
 import jax
@@ -371,6 +371,8 @@ def run_obstacle_study(controllers: dict, n_scenarios: int = 100, seed: int = 0,
         metrics = [{**obstacle_metrics(plant, sc, traj), **extra} for sc, traj, extra in zip(scenarios, runs, extras)]
         result["runs"][name] = metrics
         result["summary"][name] = {"horizon": horizons[name], **summarise(metrics)}
+        if isinstance(controller, IpoptMPC):  # n_starts, warm start, tolerance: they decide its plans
+            result["summary"][name]["ipopt_options"] = asdict(controller.options)
     if out_dir is not None:
         out_dir = FilePath(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
