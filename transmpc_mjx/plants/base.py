@@ -16,6 +16,33 @@ import numpy as np
 from transmpc_mjx.ops import JAX_OPS
 
 
+@dataclass(frozen=True)
+class Mirror:
+    """A reflection symmetry of a task, written on the policy's features and actions.
+
+    Reflecting the world maps the features and actions by the signs given here (+1 even, -1 odd)
+    and leaves the cost unchanged, so the reflected optimal plan is the reflected plan. A policy
+    built with ``mirror`` (``make_policy``) reflects every state whose ``side`` is negative and
+    reflects its plan back: it only ever sees one side and is exactly equivariant.
+
+    Attributes:
+      side: ``(x, reference, horizon) -> scalar`` in JAX, odd under the reflection, reading only
+        the first ``horizon`` reference rows; its sign chooses between a state and its reflection.
+      state_signs / reference_signs / action_signs: the reflection on each state feature, each
+        reference-token feature and each action.
+    """
+
+    side: Callable[..., Any]
+    state_signs: tuple[float, ...]
+    reference_signs: tuple[float, ...]
+    action_signs: tuple[float, ...]
+
+    def __post_init__(self):
+        for name in ("state_signs", "reference_signs", "action_signs"):
+            if any(sign not in (-1.0, 1.0) for sign in getattr(self, name)):
+                raise ValueError(f"Mirror.{name} must hold only +1 and -1 (got {getattr(self, name)})")
+
+
 @dataclass(frozen=True, eq=False)
 class Plant:
     """A controlled system with its tracking task.
@@ -40,6 +67,7 @@ class Plant:
       embed: ``x -> s``, a simulation state whose observation is ``x`` (resets, closed loop).
       check_state: ``x -> bool`` JAX, False where the state left the model's validity.
       input_weights: the quadratic weights of the actions in the stage cost (effort metric C).
+      mirror: the task's reflection symmetry, if it has one (:class:`Mirror`).
     """
 
     name: str
@@ -63,8 +91,15 @@ class Plant:
     input_weights: tuple[float, ...] = ()
     dynamics_kind: str = "analytic"
     extra: dict = field(default_factory=dict)
+    mirror: Mirror | None = None
 
     def __post_init__(self):
+        if self.mirror is not None:
+            odd = [i for i, sign in enumerate(self.mirror.action_signs) if sign < 0]
+            if len(self.mirror.action_signs) != len(self.input_names) or any(
+                    self.u_low[i] != -self.u_high[i] for i in odd):
+                raise ValueError(f"plant {self.name!r}: the mirror needs one sign per input and a box "
+                                 "symmetric about 0 in every input it negates")
         if self.step is None:
             if self.dynamics is None:
                 raise ValueError(f"plant {self.name!r} needs either dynamics or step")

@@ -11,6 +11,9 @@ The radius is the 8th, static component (SPEC lists 7): obstacle sizes vary in t
 evaluation, and the cost and the policy must know the size at hand. The dynamics carry it
 unchanged; with a single obstacle size it is a constant and SPEC's 7-dimensional state remains.
 
+The task is symmetric under reflection (``MIRROR``); a policy built with ``mirror=True`` uses it
+to commit to one side of an obstacle on the path instead of hedging between the two.
+
 ``dynamics`` and ``stage_cost`` are written once over :mod:`transmpc_mjx.ops` (JAX for training,
 CasADi for IPOPT). The task functions (cost, features, samplers) never call the dynamics, so an
 MJX twin can reuse them with ``dataclasses.replace``.
@@ -35,7 +38,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from transmpc_mjx import references
-from transmpc_mjx.plants.base import Plant
+from transmpc_mjx.plants.base import Mirror, Plant
 from transmpc_mjx.plants.vehicle import reference_from_path
 
 F = 10.0                    # control frequency (Hz)
@@ -128,6 +131,29 @@ def features(x, reference):
     return state_features, reference_features
 
 
+def path_side(x, reference, horizon):
+    """The obstacle centre's signed distance from the path (m, left of it positive), measured at
+    the reference row nearest to it among the first ``horizon``.
+
+    This, not the obstacle's side of the robot, decides which way round is shorter, and it stays
+    put while the robot turns: a side measured in the robot's frame flips with every heading
+    correction near the symmetric case (docs/results.md, the mirrored policy).
+    """
+    centre = x[:2] + x[5:7]
+    gap = centre - reference[:, :2]
+    distance = jnp.where(jnp.arange(reference.shape[0]) < horizon, jnp.sum(gap**2, axis=1), jnp.inf)
+    i = jnp.argmin(distance)
+    return -gap[i, 0] * jnp.sin(reference[i, 2]) + gap[i, 1] * jnp.cos(reference[i, 2])
+
+
+# Reflecting the world negates everything "left" and every turn; the kinematics and the cost are
+# unchanged. A mirrored policy always sees the obstacle on the left of the path (or on it).
+MIRROR = Mirror(side=path_side,
+                state_signs=(1.0, -1.0, 1.0, -1.0, 1.0, 1.0),              # v, w, ahead, left, l_c, r
+                reference_signs=(1.0, -1.0, -1.0, 1.0, 1.0, 1.0),          # ahead, left, heading, speeds, l_c
+                action_signs=(1.0, -1.0))                                 # dv, dw
+
+
 def initial_state(r0) -> np.ndarray:
     """Start exactly on the reference with no obstacle: [rx, ry, rphi, rv, 0, 0, NO_OBSTACLE, 0]."""
     return np.array([r0[0], r0[1], r0[2], r0[3], 0.0, 0.0, NO_OBSTACLE, 0.0])
@@ -218,5 +244,5 @@ def make_diffdrive(variant: str = "diffdrive") -> Plant:
         sample_training_reference=sample_training_reference,
         sample_initial_state=sample_initial_state,
         initial_state=initial_state, check_state=check_state,
-        extra={"task": "obstacle_avoidance", **options},
+        extra={"task": "obstacle_avoidance", **options}, mirror=MIRROR,
     )

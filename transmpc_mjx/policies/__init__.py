@@ -3,6 +3,13 @@
 A :class:`Policy` pairs a Flax module with the plant's feature map, so every policy has the same
 pure call ``policy.apply(params, x, reference, horizon) -> (n_max, n_u)`` (rows >= horizon are
 padding). Architectures register a builder; the CLIs and tests enumerate :func:`list_policies`.
+
+``mirror=True`` (the config's ``model["mirror"]``) makes any architecture exactly equivariant under
+the plant's reflection symmetry (:class:`~transmpc_mjx.plants.base.Mirror`) by canonicalising:
+a state on the negative side is reflected, planned for and its plan reflected back. Where a task
+has two mirror-image optima (an obstacle dead ahead: pass left or right) a smooth policy must
+blend between them and hedges: the blend is a plan that drives at the obstacle. Canonicalising
+puts the switch between the two at the symmetric state itself, so the network never has to.
 """
 from __future__ import annotations
 
@@ -12,7 +19,7 @@ from typing import Any, Callable
 import jax
 import jax.numpy as jnp
 
-from transmpc_mjx.plants.base import Plant
+from transmpc_mjx.plants.base import Mirror, Plant
 
 _BUILDERS: dict[str, Callable[..., Any]] = {}
 
@@ -36,6 +43,7 @@ class Policy:
     n_max: int
     module: Any
     fixed_horizon: int | None = None  # set for architectures that only serve one N (MPC-MLP)
+    mirror: Mirror | None = None      # canonicalise under this reflection (module docstring)
 
     def init(self, key):
         x = jnp.zeros(self.plant.n_x)
@@ -44,17 +52,27 @@ class Policy:
 
     def apply(self, params, x, reference, horizon):
         """Actions (n_max, n_u) for policy state ``x`` and padded reference (n_max, n_ref)."""
-        return self.module.apply(params, *self.plant.features(x, reference), horizon)
+        state_features, reference_features = self.plant.features(x, reference)
+        if self.mirror is None:
+            return self.module.apply(params, state_features, reference_features, horizon)
+        flip = self.mirror.side(x, reference, horizon) < 0
+        signs = lambda s: jnp.where(flip, jnp.asarray(s, state_features.dtype), 1.0)
+        actions = self.module.apply(params, state_features * signs(self.mirror.state_signs),
+                                    reference_features * signs(self.mirror.reference_signs), horizon)
+        return actions * signs(self.mirror.action_signs)
 
 
-def make_policy(name: str, plant: Plant, n_max: int, **sizes) -> Policy:
-    """Build the registered architecture ``name`` for ``plant`` (sizes from the config)."""
+def make_policy(name: str, plant: Plant, n_max: int, mirror: bool = False, **sizes) -> Policy:
+    """Build the registered architecture ``name`` for ``plant`` (sizes from the config);
+    ``mirror``: canonicalise under the plant's reflection symmetry (module docstring)."""
     _register_builtin()
     if name not in _BUILDERS:
         raise ValueError(f"unknown policy {name!r}; registered: {', '.join(sorted(_BUILDERS))}")
+    if mirror and plant.mirror is None:
+        raise ValueError(f"mirror=True, but plant {plant.name!r} declares no reflection symmetry")
     module = _BUILDERS[name](plant, n_max, **sizes)
     return Policy(name=name, plant=plant, n_max=n_max, module=module,
-                  fixed_horizon=getattr(module, "fixed_horizon", None))
+                  fixed_horizon=getattr(module, "fixed_horizon", None), mirror=plant.mirror if mirror else None)
 
 
 def count_parameters(params) -> int:

@@ -17,7 +17,8 @@ class TrainConfig:
       plant / dynamics / policy: registry names ("vehicle", "analytic"|"mjx", "transmpc").
       preset: the preset these values came from (informational).
       n_max: maximum horizon N_max.
-      model: architecture sizes passed to the policy builder.
+      model: architecture sizes passed to the policy builder, and ``mirror`` (true: the policy
+        is canonicalised under the plant's reflection symmetry, ``policies.make_policy``).
       n_envs: parallel environments in the sampling phase.
       episode_len: M, steps between resets of each environment.
       buffer_size: replay buffer capacity (states with their reference windows).
