@@ -7,7 +7,7 @@ padding). Architectures register a builder; the CLIs and tests enumerate :func:`
 ``mirror=True`` (the config's ``model["mirror"]``) makes any architecture exactly equivariant under
 the plant's reflection symmetry (:class:`~transmpc_mjx.plants.base.Mirror`) by canonicalising:
 a state on the negative side is reflected, planned for and its plan reflected back. Where a task
-has two mirror-image optima (an obstacle dead ahead: pass left or right) a smooth policy must
+has two mirror-image optima (an obstacle on the path: pass left or right) a smooth policy must
 blend between them and hedges: the blend is a plan that drives at the obstacle. Canonicalising
 puts the switch between the two at the symmetric state itself, so the network never has to.
 """
