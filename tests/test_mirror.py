@@ -48,22 +48,22 @@ def test_mirrored_policy_is_equivariant_and_plain_on_the_canonical_side(name, si
     params = mirrored.init(jax.random.PRNGKey(1))
     states, references = random_problems(2)
     action_signs = jnp.asarray(ROBOT.mirror.action_signs)
-    sides = []
-    for x, ref in zip(states, references):
-        for horizon in (3, N_MAX):
-            actions = mirrored.apply(params, x, ref, horizon)[:horizon]
-            reflected = mirrored.apply(params, x * REFLECT_STATE, ref * REFLECT_REFERENCE, horizon)[:horizon]
-            np.testing.assert_allclose(reflected, actions * action_signs, atol=1e-6)
-            side = float(ROBOT.mirror.side(x, ref, horizon))
-            canonical = (x, ref) if side >= 0 else (x * REFLECT_STATE, ref * REFLECT_REFERENCE)
-            expected = plain.apply(params, *canonical, horizon)[:horizon] * (1.0 if side >= 0 else action_signs)
-            np.testing.assert_allclose(actions, expected, atol=1e-6)
-            assert np.all(np.abs(actions) <= np.asarray(ROBOT.u_high) + 1e-7)
-        sides.append(side)
-    assert min(sides) < 0 < max(sides)  # both branches were exercised
+    batched = lambda policy: jax.jit(jax.vmap(policy.apply, in_axes=(None, 0, 0, None)), static_argnums=3)
+    mirrored_apply, plain_apply = batched(mirrored), batched(plain)
+    reflected_states, reflected_references = states * REFLECT_STATE, references * REFLECT_REFERENCE
+    for horizon in (3, N_MAX):
+        actions = mirrored_apply(params, states, references, horizon)[:, :horizon]
+        reflected = mirrored_apply(params, reflected_states, reflected_references, horizon)[:, :horizon]
+        np.testing.assert_allclose(reflected, actions * action_signs, atol=1e-6)
+        sides = jax.vmap(ROBOT.mirror.side, in_axes=(0, 0, None))(states, references, horizon)
+        assert float(sides.min()) < 0 < float(sides.max())  # both branches are exercised
+        left = (sides >= 0)[:, None, None]
+        expected = jnp.where(left, plain_apply(params, states, references, horizon),
+                             plain_apply(params, reflected_states, reflected_references, horizon) * action_signs)
+        np.testing.assert_allclose(actions, expected[:, :horizon], atol=1e-6)
+        assert np.all(np.abs(actions) <= np.asarray(ROBOT.u_high) + 1e-7)
     # without the mirror the same network is not equivariant: the test can tell them apart
-    x, ref = states[0], references[0]
-    gap = plain.apply(params, x * REFLECT_STATE, ref * REFLECT_REFERENCE, N_MAX) - plain.apply(params, x, ref, N_MAX) * action_signs
+    gap = plain_apply(params, reflected_states, reflected_references, N_MAX) - plain_apply(params, states, references, N_MAX) * action_signs
     assert float(jnp.abs(gap).max()) > 1e-4
 
 
