@@ -19,7 +19,7 @@ from typing import Any, Callable
 import jax
 import jax.numpy as jnp
 
-from transmpc_mjx.plants.base import Mirror, Plant
+from transmpc_mjx.plants.base import Plant
 
 _BUILDERS: dict[str, Callable[..., Any]] = {}
 
@@ -43,7 +43,7 @@ class Policy:
     n_max: int
     module: Any
     fixed_horizon: int | None = None  # set for architectures that only serve one N (MPC-MLP)
-    mirror: Mirror | None = None      # canonicalise under this reflection (module docstring)
+    mirrored: bool = False            # canonicalise under the plant's reflection (module docstring)
 
     def init(self, key):
         x = jnp.zeros(self.plant.n_x)
@@ -53,13 +53,14 @@ class Policy:
     def apply(self, params, x, reference, horizon):
         """Actions (n_max, n_u) for policy state ``x`` and padded reference (n_max, n_ref)."""
         state_features, reference_features = self.plant.features(x, reference)
-        if self.mirror is None:
+        if not self.mirrored:
             return self.module.apply(params, state_features, reference_features, horizon)
-        flip = self.mirror.side(x, reference, horizon) < 0
+        mirror = self.plant.mirror
+        flip = mirror.side(x, reference, horizon) < 0
         signs = lambda s: jnp.where(flip, jnp.asarray(s, state_features.dtype), 1.0)
-        actions = self.module.apply(params, state_features * signs(self.mirror.state_signs),
-                                    reference_features * signs(self.mirror.reference_signs), horizon)
-        return actions * signs(self.mirror.action_signs)
+        actions = self.module.apply(params, state_features * signs(mirror.state_signs),
+                                    reference_features * signs(mirror.reference_signs), horizon)
+        return actions * signs(mirror.action_signs)
 
 
 def make_policy(name: str, plant: Plant, n_max: int, mirror: bool = False, **sizes) -> Policy:
@@ -72,7 +73,7 @@ def make_policy(name: str, plant: Plant, n_max: int, mirror: bool = False, **siz
         raise ValueError(f"mirror=True, but plant {plant.name!r} declares no reflection symmetry")
     module = _BUILDERS[name](plant, n_max, **sizes)
     return Policy(name=name, plant=plant, n_max=n_max, module=module,
-                  fixed_horizon=getattr(module, "fixed_horizon", None), mirror=plant.mirror if mirror else None)
+                  fixed_horizon=getattr(module, "fixed_horizon", None), mirrored=bool(mirror))
 
 
 def count_parameters(params) -> int:
