@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from eval.__main__ import main as eval_main
+from transmpc_mjx.cli.eval import main as eval_main
 from transmpc_mjx import get_plant, list_plants, load_controller
 from transmpc_mjx.closed_loop import distance_to_curve
 from transmpc_mjx.cost import rollout_cost

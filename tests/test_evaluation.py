@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from eval.__main__ import main
+from transmpc_mjx.cli.eval import main
 from transmpc_mjx.evaluation.accuracy import accuracy_set, compare, ipopt_optima
 from transmpc_mjx.evaluation.closed_loop_study import run_closed_loop
 from transmpc_mjx.evaluation.report import closed_loop_markdown
@@ -134,7 +134,7 @@ def test_cli_all_writes_a_report(tiny_run, tmp_path, capsys):
                            "--batch-sizes", 2, "--cache", tmp_path / "cache", "--out", tmp_path / "report")
     assert code == 0, out
     report = (tmp_path / "report" / "report.md").read_text()
-    for section in ("Open-loop accuracy", "Closed loop", "Run time", "python -m eval all"):
+    for section in ("Open-loop accuracy", "Closed loop", "Run time", "transmpc-eval all --checkpoint"):
         assert section in report
     for name in ("accuracy.json", "closed_loop.json", "closed_loop.csv", "timing.json", "timing.png",
                  "closed_loop_sine.png", "accuracy_sequence.png"):

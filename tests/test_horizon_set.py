@@ -4,7 +4,7 @@ import json
 import numpy as np
 import pytest
 
-from train.__main__ import main as train_main
+from transmpc_mjx.cli.train import main as train_main
 from transmpc_mjx import load_controller
 from transmpc_mjx.controller import HorizonSet
 from transmpc_mjx.evaluation.closed_loop_study import run_closed_loop

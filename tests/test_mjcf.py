@@ -107,7 +107,7 @@ def test_a_built_wheel_ships_the_robots(tmp_path):
     source.mkdir()
     for part in ("pyproject.toml", "README.md"):
         shutil.copy(root / part, source)
-    for part in ("transmpc_mjx", "train", "eval", "mjcf"):
+    for part in ("transmpc_mjx", "mjcf"):
         shutil.copytree(root / part, source / part, ignore=shutil.ignore_patterns("__pycache__"))
     pip = [sys.executable, "-m", "pip", "-q"]
     subprocess.run(pip + ["wheel", "--no-deps", str(source), "-w", str(tmp_path / "wheel")], check=True)

@@ -30,7 +30,7 @@ def test_example_spec_builds_the_plant():
 def test_train_cli_on_the_spec_file_lowers_the_cost(tmp_path):
     """``python -m train --plant cartpole.toml --dynamics mjx`` (tiny preset, one chunk): the
     fixed evaluation cost after training is below the untrained policy's."""
-    from train.__main__ import main
+    from transmpc_mjx.cli.train import main
 
     out = tmp_path / "run"
     assert main(["--plant", str(EXAMPLE), "--dynamics", "mjx", "--preset", "tiny", "--steps", "100",

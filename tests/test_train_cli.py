@@ -3,7 +3,7 @@ import json
 
 import pytest
 
-from train.__main__ import main
+from transmpc_mjx.cli.train import main
 
 
 def test_train_cli_tiny_run(tmp_path, capsys):
@@ -38,7 +38,7 @@ def test_unknown_preset_is_an_argparse_error(capsys):
 
 
 def test_steps_override_fits_the_chunk():
-    from train.__main__ import make_config, parse_args
+    from transmpc_mjx.cli.train import make_config, parse_args
 
     config = make_config(parse_args(["--preset", "tiny", "--steps", "40"]))
     assert (config.steps, config.chunk, config.checkpoint_every) == (40, 40, 40)

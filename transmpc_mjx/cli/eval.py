@@ -1,0 +1,318 @@
+"""transmpc-eval (python -m eval in a checkout): judge learned explicit MPC controllers against IPOPT.
+
+Sub-commands:
+  accuracy     open-loop relative error and cost gap against IPOPT's optima (SPEC §4)
+  closed-loop  dy, dist, J, C on sine / dlc / CSV paths for a list of horizons (Tables II/III)
+  timing       time per control sequence, policy vs IPOPT, and policy batch throughput (Fig. 7)
+  all          the three studies and a report folder (report.md, JSON, CSV, PNG)
+  obstacles    differential-drive obstacle avoidance against IPOPT (SPEC §5, Fig. 9)
+  export       serialized StableHLO artifacts of trained policies (jax.export), checked against the controller
+
+The library does the work (transmpc_mjx.evaluation); this file parses and picks controllers.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shlex
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+# IPOPT and MUMPS run on one thread; keep the BLAS under them on one too (set before casadi loads).
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+IPOPT = "ipopt"
+CONTACT_SUFFIX = "-contact"
+MJX_SUFFIX = "-mjx"
+
+
+@dataclass(frozen=True)
+class Subcommand:
+    help: str
+    add_arguments: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[argparse.Namespace, Path], str]  # writes into the folder, returns Markdown
+
+
+def int_at_least(minimum: int):
+    """An argparse type: an integer >= ``minimum``."""
+    def parse(text: str) -> int:
+        value = int(text)
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {value}")
+        return value
+    return parse
+
+
+positive_int = int_at_least(1)
+
+
+# ------------------------------------------------------------------------- controllers and plant
+def load_learned(specs) -> dict:
+    """Learned controllers by name from run folders (``ipopt`` entries are skipped)."""
+    from transmpc_mjx import load_controller
+
+    controllers = {}
+    for spec in specs:
+        if spec == IPOPT:
+            continue
+        if not Path(spec).is_dir():
+            raise ValueError(f"unknown controller {spec!r}: not a checkpoint folder and not {IPOPT!r}")
+        controller = load_controller(spec)
+        if controller.name in controllers:
+            raise ValueError(f"two checkpoints are both named {controller.name!r}: rename one run folder")
+        controllers[controller.name] = controller
+    return controllers
+
+
+def resolve_plant(name: str | None, learned: dict, contact_ok: bool = False):
+    """``(plant, step_fn, model)``: the evaluation plant, its host step function (None unless a
+    contact twin) and the analytic plant IPOPT plans with.
+
+    Default: the checkpoints' plant. ``<plant>-contact`` asks for the MuJoCo contact twin of
+    ``transmpc_mjx.plants.contact`` (closed loop and obstacles), ``<plant>-mjx`` for its MJX twin; IPOPT then
+    plans on ``<plant>``'s analytic model.
+    """
+    from transmpc_mjx.plants import get_plant
+
+    step_fn = None
+    if name is not None and name.endswith(CONTACT_SUFFIX):
+        if not contact_ok:
+            raise ValueError(f"plant {name!r}: contact twins are supported by the closed-loop and obstacles studies only")
+        try:
+            from transmpc_mjx.plants.contact import contact_twin
+        except ImportError as error:
+            raise ValueError(f"plant {name!r} needs transmpc_mjx.plants.contact.contact_twin, which is not "
+                             f"available ({error})") from None
+        plant, step_fn = contact_twin(name)
+        model = get_plant(name[: -len(CONTACT_SUFFIX)])
+    elif name is not None and name.endswith(MJX_SUFFIX):
+        model = get_plant(name[: -len(MJX_SUFFIX)])
+        plant = get_plant(name[: -len(MJX_SUFFIX)], "mjx")
+    elif name is not None:
+        plant = model = get_plant(name)
+    elif learned:
+        plant = model = next(iter(learned.values())).plant
+    else:
+        plant = model = get_plant("vehicle")
+    for controller_name, controller in learned.items():
+        if controller.plant.name != model.name:
+            raise ValueError(f"checkpoint {controller_name!r} controls plant {controller.plant.name!r}, "
+                             f"not {model.name!r}")
+    return plant, step_fn, model
+
+
+def _learned_or_fail(args) -> dict:
+    learned = load_learned(args.checkpoint)
+    if not learned:
+        raise ValueError(f"{args.command} needs at least one --checkpoint run folder")
+    return learned
+
+
+def _sweep(args, learned) -> list[int]:
+    return args.sweep or list(range(1, max(c.n_max for c in learned.values()) + 1))
+
+
+# ----------------------------------------------------------------------------------- the studies
+def run_accuracy(args, out: Path) -> str:
+    from transmpc_mjx.evaluation.accuracy import run_accuracy as study
+    from transmpc_mjx.evaluation.report import write_accuracy
+    from transmpc_mjx.mpc import IpoptOptions
+
+    learned = _learned_or_fail(args)
+    plant, _, _ = resolve_plant(args.plant, learned)
+    result = study(plant, learned, _sweep(args, learned), n_states=args.states, seed=args.seed,
+                   options=IpoptOptions.tight(args.starts), cache_dir=None if args.no_cache else args.cache)
+    return write_accuracy(result, out)
+
+
+def run_closed_loop(args, out: Path) -> str:
+    from transmpc_mjx.evaluation.closed_loop_study import run_closed_loop as study
+    from transmpc_mjx.evaluation.report import write_closed_loop
+    from transmpc_mjx.mpc import IpoptMPC
+
+    learned = load_learned(args.checkpoint)
+    plant, step_fn, model = resolve_plant(args.plant, learned, contact_ok=True)
+    controllers = dict(learned)
+    if args.ipopt or IPOPT in args.checkpoint:
+        controllers[IPOPT] = IpoptMPC(model, max(args.horizons))
+    if not controllers:
+        raise ValueError("no controller to evaluate: give --checkpoint run folders and/or --ipopt")
+    metrics, trajectories = study(plant, controllers, args.paths, args.horizons, n_steps=args.steps, step_fn=step_fn)
+    return write_closed_loop(plant, metrics, trajectories, out)
+
+
+def run_timing(args, out: Path) -> str:
+    from transmpc_mjx.evaluation.report import write_timing
+    from transmpc_mjx.evaluation.timing import run_timing as study
+
+    learned = _learned_or_fail(args)
+    plant, _, _ = resolve_plant(args.plant, learned)
+    result = study(plant, learned, _sweep(args, learned), n_calls=args.calls, n_warmup=args.warmup,
+                   batch_sizes=args.batch_sizes)
+    return write_timing(result, out)
+
+
+def run_all(args, out: Path) -> str:
+    from transmpc_mjx.evaluation.report import write_report
+
+    args.ipopt = True
+    sections = [run(args, out) for run in (run_accuracy, run_closed_loop, run_timing)]
+    write_report(sections, args.command_line, out)
+    return "\n\n".join(sections)
+
+
+# ------------------------------------------------------------------------------------- arguments
+def _accuracy_arguments(p):
+    p.add_argument("--states", type=positive_int, default=200, help="size of the SPEC §4 state set")
+    p.add_argument("--seed", type=int, default=0, help="seed of the state set")
+    p.add_argument("--starts", type=positive_int, default=4, help="IPOPT initial guesses per problem (best kept)")
+    p.add_argument("--cache", type=Path, default=Path(".cache/ipopt"), help="folder of cached IPOPT optima")
+    p.add_argument("--no-cache", action="store_true", help="always re-solve")
+
+
+def _closed_loop_arguments(p):
+    p.add_argument("--ipopt", action="store_true", help="also run IPOPT MPC (or list 'ipopt' in --checkpoint)")
+    p.add_argument("--paths", nargs="+", default=["sine", "dlc"], help="built-in paths and/or CSV files t,x,y[,phi][,v]")
+    p.add_argument("--horizons", dest="horizons", type=positive_int, nargs="+", default=[5, 10, 15, 20],
+                   help="closed-loop horizons N")
+    p.add_argument("--steps", type=positive_int, default=170, help="closed-loop steps (SPEC: 170)")
+
+
+def _timing_arguments(p):
+    p.add_argument("--calls", type=positive_int, default=100, help="timed calls per N after the warm-up")
+    p.add_argument("--warmup", type=int_at_least(0), default=10, help="calls per N left out of the median")
+    p.add_argument("--batch-sizes", type=positive_int, nargs="+", default=[1, 64, 1024],
+                   help="batch sizes of the throughput measurement")
+
+
+def _sweep_argument(p, flag="--horizons"):
+    p.add_argument(flag, dest="sweep", type=positive_int, nargs="+",
+                   help="horizons N of the accuracy and timing studies (default 1..N_max)")
+
+
+# ------------------------------------------------------------------------------ obstacles (SPEC §5)
+def run_obstacles(args, out: Path) -> str:
+    from transmpc_mjx.evaluation import obstacles as study
+    from transmpc_mjx.mpc import IpoptMPC, IpoptOptions
+
+    name = simulator = None  # a twin moves the robot; costs, metrics and IPOPT stay analytic
+    if args.plant:  # the study itself checks the checkpoints against the plant
+        simulator, _, model = resolve_plant(args.plant, {}, contact_ok=True)
+        name = model.name
+    controllers = dict(load_learned(args.checkpoint))
+    if len(args.paths) != len(args.obstacles):
+        raise ValueError(f"--paths and --obstacles pair up: got {len(args.paths)} path and "
+                         f"{len(args.obstacles)} obstacle file(s)")
+    plant = study.study_plant(controllers, name)
+    if args.ipopt or IPOPT in args.checkpoint:
+        controllers[IPOPT] = IpoptMPC(plant, args.horizon, IpoptOptions(n_starts=args.starts))
+    if not controllers:
+        raise ValueError("no controller to evaluate: give --checkpoint run folders and/or --ipopt")
+    n_rows = args.steps + max([args.horizon, *(getattr(c, "n_max", 0) for c in controllers.values())]) + 1
+    n_seeded = args.scenarios if args.scenarios is not None else (0 if args.paths else 100)
+    max_offset = study.MAX_OFFSET if args.max_offset is None else args.max_offset
+    scenarios = study.make_scenarios(n_seeded, args.seed, args.steps, n_rows, max_offset) + [
+        study.load_scenario(p, o, n_rows) for p, o in zip(args.paths, args.obstacles)]
+    if not scenarios:
+        raise ValueError("no scenario: --scenarios 0 and no --paths/--obstacles")
+    result = study.run_obstacle_study(controllers, seed=args.seed, out_dir=out, horizon=args.horizon,
+                                      n_steps=args.steps, scenarios=scenarios, n_plots=args.plots, plant=plant,
+                                      simulator=simulator)
+    text = study.obstacle_markdown(result, args.command_line)
+    (out / "obstacles.md").write_text(text + "\n")
+    return text
+
+
+def _obstacles_arguments(p):
+    p.add_argument("--ipopt", action="store_true", help="also run IPOPT MPC on the same cost (or list 'ipopt' in --checkpoint)")
+    p.add_argument("--scenarios", type=int_at_least(0), help="seeded scenarios (default 100, or 0 with --paths)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the scenarios")
+    p.add_argument("--max-offset", type=float, metavar="M",
+                   help="seeded obstacles lie within M m of the path (default 0.25; 0.01: near-symmetric stress set)")
+    p.add_argument("--paths", nargs="+", default=[], metavar="CSV", help="user path files t,x,y[,phi][,v]")
+    p.add_argument("--obstacles", nargs="+", default=[], metavar="CSV", help="one obstacle file x,y,r per --paths file")
+    p.add_argument("--horizon", type=positive_int, default=20, help="horizon N (a learned N_max below it is used instead)")
+    p.add_argument("--starts", type=positive_int, default=1,
+                   help="IPOPT initial guesses per solve: the warm start, then random draws in the box (best kept)")
+    p.add_argument("--steps", type=positive_int, default=250, help="closed-loop steps per scenario (25 s)")
+    p.add_argument("--plots", type=int_at_least(0), default=4, help="scenarios drawn as Fig. 9-kind PNGs")
+
+
+# One entry per sub-command: adding one here (help, its arguments, its run function) extends the CLI.
+# ----------------------------------------------------------------------------------------- export
+def run_export(args, out: Path) -> str:
+    from transmpc_mjx.export import export_run
+    from transmpc_mjx.training.horizon_set import MANIFEST
+
+    if not args.checkpoint:
+        raise ValueError("export needs at least one --checkpoint run folder")
+    sections = []
+    for run in args.checkpoint:
+        if (Path(run) / MANIFEST).is_file():
+            raise ValueError(f"{run}: a horizon set exports member by member (give its N<n> folders)")
+        target = out / Path(run).name if len(args.checkpoint) > 1 else out
+        sections.append(export_run(run, target, platforms=tuple(args.platforms.split(",")), latency=not args.no_latency))
+    return "\n\n".join(sections)
+
+
+def _export_arguments(p):
+    from transmpc_mjx.export import DEFAULT_PLATFORMS
+
+    p.add_argument("--no-latency", action="store_true", help="skip the batch-1 latency of the artifacts")
+    p.add_argument("--platforms", default=",".join(DEFAULT_PLATFORMS), help="comma-separated backends, e.g. cpu,cuda")
+
+
+SUBCOMMANDS: dict[str, Subcommand] = {
+    "accuracy": Subcommand("open-loop accuracy against IPOPT (Fig. 5)",
+                           lambda p: (_sweep_argument(p), _accuracy_arguments(p)), run_accuracy),
+    "closed-loop": Subcommand("closed-loop tracking on paths (Tables II/III, Fig. 6)", _closed_loop_arguments,
+                              run_closed_loop),
+    "timing": Subcommand("time per control sequence against IPOPT (Fig. 7)",
+                         lambda p: (_sweep_argument(p), _timing_arguments(p)), run_timing),
+    "all": Subcommand("every study and a report folder",
+                      lambda p: (_sweep_argument(p, "--sweep-horizons"), _accuracy_arguments(p),
+                                 _closed_loop_arguments(p), _timing_arguments(p)), run_all),
+    "export": Subcommand("serialized StableHLO artifacts of trained policies", _export_arguments, run_export),
+    "obstacles": Subcommand("differential-drive obstacle avoidance against IPOPT (SPEC §5, Fig. 9)",
+                            _obstacles_arguments, run_obstacles),
+}
+
+
+def build_parser(prog: str = "transmpc-eval") -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\nThe library")[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    commands = parser.add_subparsers(dest="command", required=True)
+    for name, command in SUBCOMMANDS.items():
+        p = commands.add_parser(name, help=command.help, description=command.help)
+        p.add_argument("--checkpoint", nargs="+", default=[], metavar="RUN",
+                       help="run folders of learned controllers (and/or 'ipopt')")
+        p.add_argument("--plant", help="plant name (default: the checkpoints'); '<plant>-mjx' for its MJX twin, '<plant>-contact' for MuJoCo contact")
+        p.add_argument("--out", type=Path, help=f"output folder (default runs/eval/{name})")
+        command.add_arguments(p)
+    return parser
+
+
+def main(argv=None, prog: str = "transmpc-eval") -> int:
+    """Run one sub-command; ``prog`` is how the user called it (reports record the command)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(prog)
+    args = parser.parse_args(argv)
+    args.command_line = shlex.join([*parser.prog.split(), *argv])
+    out = args.out or Path("runs/eval") / args.command
+    from transmpc_mjx.mpc import IpoptFailure
+
+    try:
+        text = SUBCOMMANDS[args.command].run(args, out)
+    except (ValueError, IpoptFailure) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    print(text)
+    print(f"\nwritten to {out}/")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(prog="python -m transmpc_mjx.cli.eval"))
