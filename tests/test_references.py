@@ -3,7 +3,8 @@ import jax
 import numpy as np
 import pytest
 
-from transmpc_mjx.references import builtin_path, load_csv_path, resolve_path, sample_curvature_path
+from transmpc_mjx.references import (KINDS, VALIDATION_PATHS, builtin_path, load_csv_path, make_family, resolve_path,
+                                     sample_curvature_path, sample_training_path)
 
 
 def test_sine_path_values():
@@ -90,3 +91,62 @@ def test_training_family_is_consistent_and_varied():
     assert (lateral_span < 0.1).mean() > 0.02          # some straight roads
     assert (lateral_span > 3.0).mean() > 0.2           # and many curvy ones
     assert (np.ptp(rows[..., 3], axis=1) > 1.0).mean() > 0.2  # speed changes
+
+
+def _spacing_over_speed(rows, dt=0.1):
+    """Distance between consecutive rows over v dt (1 where the rows agree with their speed column)."""
+    step = np.hypot(*np.moveaxis(np.diff(rows[..., :2], axis=-2), -1, 0))
+    return step / (0.5 * (rows[..., 1:, 3] + rows[..., :-1, 3]) * dt)
+
+
+def test_training_family_draws_every_kind_with_its_parametrisation():
+    family = make_family({})
+    rows, kinds = jax.vmap(lambda k: sample_training_path(k, 121, 0.1, family))(jax.random.split(jax.random.PRNGKey(1), 600))
+    rows, kinds = np.asarray(rows), np.asarray(kinds)
+    assert np.all(np.isfinite(rows)) and rows[..., 3].min() >= 3.0 * 0.8 - 1e-6
+    counts = np.bincount(kinds, minlength=len(KINDS))
+    assert np.all(np.abs(counts / len(kinds) - np.asarray(family.probabilities)) < 0.07), counts
+    ratio = _spacing_over_speed(rows)
+    arc, graph, planner = (ratio[kinds == i] for i in range(3))
+    np.testing.assert_allclose(arc, 1.0, atol=5e-3)                      # arc length: spacing = v T
+    assert graph.min() > 1.0 - 5e-3 and (graph.max(axis=1) > 1.02).mean() > 0.5  # graph: ahead of v on curves
+    per_path = planner.mean(axis=1)                                       # planner speed off the path's
+    assert (per_path > 1.05).mean() > 0.2 and (per_path < 0.95).mean() > 0.2
+    np.testing.assert_allclose(planner.std(axis=1), 0.0, atol=5e-3)       # by one factor along a path
+    graph_rows = rows[kinds == 1]                                         # graph heading is the tangent
+    np.testing.assert_allclose(np.tan(graph_rows[:, 1:-1, 2]),
+                               (graph_rows[:, 2:, 1] - graph_rows[:, :-2, 1]) / (graph_rows[:, 2:, 0] - graph_rows[:, :-2, 0]),
+                               atol=0.02)
+
+
+def test_training_family_weights_select_kinds():
+    only_graph = make_family({"arc_length": 0, "graph": 1, "speed_mismatch": 0})
+    _, kinds = jax.vmap(lambda k: sample_training_path(k, 31, 0.1, only_graph))(jax.random.split(jax.random.PRNGKey(2), 64))
+    assert set(np.asarray(kinds).tolist()) == {1}
+
+
+@pytest.mark.parametrize("overrides, message", [
+    ({"grpah": 1.0}, "unknown reference family key"),
+    ({"graph": -1.0}, "weights must be >= 0"),
+    ({"mismatch": 1.5}, "mismatch must be in"),
+])
+def test_bad_family_rejected(overrides, message):
+    with pytest.raises(ValueError, match=message):
+        make_family(overrides)
+
+
+@pytest.mark.parametrize("name, parametrisation", [
+    ("arc", "arc"), ("speed-ramp", "arc"), ("s-curve", "graph"), ("lane-change", "graph"), ("plan-mismatch", "both"),
+])
+def test_validation_paths_cover_both_parametrisations(name, parametrisation):
+    assert name in VALIDATION_PATHS
+    path = resolve_path(name, 191)
+    assert len(path) == 191 and np.all(np.isfinite(path.rows))
+    ratio = _spacing_over_speed(path.rows)
+    if parametrisation == "arc":
+        np.testing.assert_allclose(ratio, 1.0, atol=2e-3)
+    elif parametrisation == "graph":
+        assert ratio.min() > 1.0 - 1e-6 and ratio.max() > 1.02
+    else:
+        assert ratio.max() > 1.05 and ratio.min() < 0.95
+    np.testing.assert_allclose(path.curve[0], path.rows[0, :2], atol=1.5)

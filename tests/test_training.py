@@ -93,3 +93,22 @@ def test_unknown_preset_and_policy_rejected():
         preset_config("huge")
     with pytest.raises(ValueError, match="unknown policy"):
         build(preset_config("tiny", policy="lstm"))
+
+
+def test_training_logs_the_closed_loop_cost_on_the_validation_paths(tiny_run):
+    from transmpc_mjx.closed_loop import N_STEPS, simulate_policy, tracking_metrics
+    from transmpc_mjx.references import VALIDATION_PATHS, resolve_path
+
+    run_dir, result = tiny_run
+    log = [json.loads(line) for line in (run_dir / "log.jsonl").read_text().splitlines()]
+    labels = [f"{name}/N5" for name in VALIDATION_PATHS]  # the tiny preset's N_max 8 validates N = 5
+    for record in log:
+        assert all(np.isfinite(record[f"val_J/{label}"]) for label in labels)
+        assert record["val_ratio"] > 0 and record["val_ratio_max"] >= record["val_ratio"]
+    assert log[-1]["val_ratio"] < log[0]["val_ratio"]
+    # the logged J is the benchmark protocol's J of the final policy on that path
+    plant, n_rows = result.policy.plant, N_STEPS + result.config.n_max + 1
+    path = resolve_path("lane-change", n_rows, plant.dt)
+    trajectory = simulate_policy(plant, result.policy, result.params, plant.reference_from_path(path, n_rows), 5)
+    np.testing.assert_allclose(log[-1]["val_J/lane-change/N5"], tracking_metrics(plant, trajectory, path.curve)["J"],
+                               rtol=1e-4)

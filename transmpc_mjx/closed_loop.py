@@ -22,7 +22,9 @@ class Trajectory:
 
 
 @partial(jax.jit, static_argnames=("plant", "policy", "n_steps"))
-def _policy_rollout(plant: Plant, policy: Policy, params, s0, table, horizon, n_steps: int):
+def policy_rollout(plant: Plant, policy: Policy, params, s0, table, horizon, n_steps: int):
+    """Closed loop in JAX from simulation state ``s0``: observed states x_1..x_n and actions
+    u_0..u_{n-1} (one ``lax.scan``; ``horizon`` may be traced)."""
     def step(s, k):
         window = jax.lax.dynamic_slice_in_dim(table, k + 1, policy.n_max, axis=0)
         u = policy.apply(params, plant.observe(s), window, horizon)[0]
@@ -41,7 +43,7 @@ def simulate_policy(plant: Plant, policy: Policy, params, table: np.ndarray, hor
     """
     _check_table(table, n_steps, policy.n_max)
     x0 = plant.initial_state(table[0])
-    xs, us = _policy_rollout(plant, policy, params, plant.embed(jnp.asarray(x0, jnp.float32)),
+    xs, us = policy_rollout(plant, policy, params, plant.embed(jnp.asarray(x0, jnp.float32)),
                              jnp.asarray(table, jnp.float32), horizon, n_steps)
     return Trajectory(np.concatenate([x0[None], np.asarray(xs, float)]), np.asarray(us, float),
                       np.asarray(table[: n_steps + 1], float))
@@ -49,7 +51,7 @@ def simulate_policy(plant: Plant, policy: Policy, params, table: np.ndarray, hor
 
 @partial(jax.jit, static_argnames=("plant", "policy", "n_steps"))
 def _batch_rollout(plant: Plant, policy: Policy, params, s0s, tables, horizon, n_steps: int):
-    return jax.vmap(lambda s0, table: _policy_rollout(plant, policy, params, s0, table, horizon, n_steps))(s0s, tables)
+    return jax.vmap(lambda s0, table: policy_rollout(plant, policy, params, s0, table, horizon, n_steps))(s0s, tables)
 
 
 def simulate_policy_batch(plant: Plant, policy: Policy, params, s0s: np.ndarray, tables: np.ndarray, horizon: int,
@@ -83,6 +85,11 @@ def simulate_controller(plant: Plant, controller, table: np.ndarray, horizon: in
         if progress is not None:
             progress()
     return Trajectory(np.stack(xs), np.stack(us), np.asarray(table[: n_steps + 1], float))
+
+
+def closed_loop_cost(plant: Plant, xs, us, table):
+    """J = sum_k l(x_{k+1}, r_{k+1}, u_k) in JAX, for ``xs`` = x_1..x_n and ``table`` = r_0.."""
+    return jnp.sum(jax.vmap(plant.jax_cost)(xs, table[1: xs.shape[0] + 1], us))
 
 
 def _check_table(table, n_steps, n_max):

@@ -1,12 +1,24 @@
-"""Reference paths (SPEC §3): the benchmark paths, user CSV paths, and the training family.
+"""Reference paths: the benchmark paths, the validation paths, user CSV paths, and the training family.
 
 A :class:`Path` is a time-parameterised reference sampled at the control period: rows
-``[x, y, phi, v]`` at ``t = k T``. Benchmark paths are evaluation data only; training draws from
-:func:`sample_curvature_path`, a random family of sines, lane changes, arcs and speed changes.
+``[x, y, phi, v]`` at ``t = k T``. Users write such tables in two ways, and both appear here:
+
+- *graph paths* ``x = v t, y = f(x)`` (the benchmark paths ``sine`` and ``dlc``): on a curve the
+  rows are ``v sqrt(1 + f'^2) T`` apart, so the reference point runs ahead of its own speed
+  column ``v``;
+- *arc-length paths*, integrated from a speed and a curvature profile: rows exactly ``v T``
+  apart, or, when a planner's speed profile is not the path's, a speed column that disagrees
+  with the spacing in either direction.
+
+The benchmark paths (:data:`BUILTIN_PATHS`) are evaluation data only. The validation paths
+(:data:`VALIDATION_PATHS`) are other geometries of both parametrisations on which training logs
+its closed-loop cost and by which runs are chosen. Training draws from :class:`ReferenceFamily`
+(:func:`sample_training_path`).
 """
 from __future__ import annotations
 
 import csv
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path as FilePath
 
@@ -15,6 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 BUILTIN_PATHS = ("sine", "dlc")
+VALIDATION_PATHS = ("arc", "s-curve", "lane-change", "speed-ramp", "plan-mismatch")
 
 
 @dataclass(frozen=True)
@@ -65,7 +78,10 @@ def builtin_rows(name: str, t, speed: float = 5.0) -> np.ndarray:
 
 
 def builtin_path(name: str, n_rows: int, dt: float = 0.1, speed: float = 5.0) -> Path:
-    """The benchmark path ``name`` (``sine`` or ``dlc``) with ``n_rows`` samples from t = 0."""
+    """The named path ``name`` with ``n_rows`` samples from t = 0: a benchmark path (``sine``,
+    ``dlc``, at ``speed``) or a validation path (:data:`VALIDATION_PATHS`, at its own speeds)."""
+    if name in _VALIDATION_BUILDERS:
+        return _VALIDATION_BUILDERS[name](n_rows, dt)
     rows = builtin_rows(name, np.arange(n_rows) * dt, speed)
     profile, x = _LATERAL_PROFILES[name], rows[:, 0]
     dense_x = np.linspace(x[0] - 1.0, x[-1] + 1.0, 20 * n_rows)
@@ -138,13 +154,80 @@ def extend_rows(rows: np.ndarray, n_rows: int, dt: float) -> np.ndarray:
 
 
 def resolve_path(spec: str, n_rows: int, dt: float = 0.1) -> Path:
-    """A built-in path name or a CSV file, as a :class:`Path` of at least ``n_rows`` rows."""
-    if spec in BUILTIN_PATHS:
+    """A named path or a CSV file, as a :class:`Path` of at least ``n_rows`` rows."""
+    if spec in BUILTIN_PATHS + VALIDATION_PATHS:
         return builtin_path(spec, n_rows, dt)
     if spec.endswith(".csv") or FilePath(spec).exists():
         path = load_csv_path(spec, dt)
         return Path(name=path.name, dt=dt, rows=extend_rows(path.rows, max(n_rows, len(path)), dt), curve=path.curve)
-    raise ValueError(f"unknown path {spec!r}: use one of {BUILTIN_PATHS} or a CSV file with header t,x,y[,phi][,v]")
+    raise ValueError(f"unknown path {spec!r}: use one of {BUILTIN_PATHS + VALIDATION_PATHS} or a CSV file "
+                     "with header t,x,y[,phi][,v]")
+
+
+# --------------------------------------------------------------------------- validation paths
+def _smooth_step_np(z):
+    z = np.clip(z, 0.0, 1.0)
+    return z * z * (3 - 2 * z)
+
+
+def _cumulative_trapezoid(values, step):
+    return np.concatenate([[0.0], np.cumsum(0.5 * (values[1:] + values[:-1]) * step)])
+
+
+def arc_length_path(name: str, n_rows: int, dt: float, speed, curvature, speed_column=None,
+                    substeps: int = 20) -> Path:
+    """A path driven at ``speed(t)`` along ``curvature(s)`` (arc length s), sampled every ``dt``.
+
+    Rows are ``speed * dt`` apart; their speed column is ``speed_column(t)`` (default ``speed``),
+    so a planner's speed profile that is not the path's can be written. Integrated on a grid
+    ``substeps`` times finer than ``dt``, which is also the curve of the distance metric.
+    """
+    t = np.arange((n_rows - 1) * substeps + 1) * (dt / substeps)
+    v = speed(t)
+    s = _cumulative_trapezoid(v, dt / substeps)
+    phi = _cumulative_trapezoid(curvature(s) * v, dt / substeps)
+    x = _cumulative_trapezoid(v * np.cos(phi), dt / substeps)
+    y = _cumulative_trapezoid(v * np.sin(phi), dt / substeps)
+    coarse = slice(None, None, substeps)
+    v_column = (speed_column or speed)(t[coarse])
+    rows = np.stack([x[coarse], y[coarse], phi[coarse], v_column], axis=1)
+    return Path(name=name, dt=dt, rows=rows, curve=np.stack([x, y], axis=1))
+
+
+def graph_path(name: str, n_rows: int, dt: float, speed: float, lateral) -> Path:
+    """A graph path ``x = speed t, y = lateral(x)`` (``lateral`` returns y and dy/dx), like the
+    benchmark paths: on curves the rows run ahead of the speed column."""
+    x = speed * np.arange(n_rows) * dt
+    y, dy = lateral(x)
+    dense_x = np.linspace(x[0] - 1.0, x[-1] + 1.0, 20 * n_rows)
+    return Path(name=name, dt=dt, rows=np.stack([x, y, np.arctan(dy), np.full_like(x, speed)], axis=1),
+                curve=np.stack([dense_x, lateral(dense_x)[0]], axis=1))
+
+
+def _lane_change(x, start=20.0, span=25.0, height=3.5):
+    z = np.clip((x - start) / span, 0.0, 1.0)
+    inside = (x >= start) & (x < start + span)
+    return 0.5 * height * (1 - np.cos(np.pi * z)), np.where(inside, 0.5 * height * np.pi / span * np.sin(np.pi * z), 0.0)
+
+
+# Geometries and speeds unlike the benchmark paths, both parametrisations, rows agreeing with
+# the speed column, running ahead of it, and a planner's speed that is first below, then above it.
+_VALIDATION_BUILDERS = {
+    "arc": lambda n, dt: arc_length_path(
+        "arc", n, dt, speed=lambda t: np.full_like(t, 5.0),
+        curvature=lambda s: _smooth_step_np((s - 15.0) / 10.0) / 25.0),
+    "s-curve": lambda n, dt: graph_path(
+        "s-curve", n, dt, 6.0,
+        lambda x: (2.0 * np.sin(2 * np.pi * x / 40.0), 2.0 * 2 * np.pi / 40.0 * np.cos(2 * np.pi * x / 40.0))),
+    "lane-change": lambda n, dt: graph_path("lane-change", n, dt, 7.0, _lane_change),
+    "speed-ramp": lambda n, dt: arc_length_path(
+        "speed-ramp", n, dt, speed=lambda t: 4.0 + 3.0 * _smooth_step_np((t - 4.0) / 6.0),
+        curvature=lambda s: 0.04 * np.sin(2 * np.pi * s / 60.0)),
+    "plan-mismatch": lambda n, dt: arc_length_path(
+        "plan-mismatch", n, dt, speed=lambda t: np.full_like(t, 5.5),
+        curvature=lambda s: 0.03 * np.sin(2 * np.pi * s / 50.0),
+        speed_column=lambda t: 5.0 + _smooth_step_np((t - 8.0) / 3.0)),
+}
 
 
 # --------------------------------------------------------------------------- training family
@@ -197,3 +280,101 @@ def sample_curvature_path(key, length: int, dt: float, speed_range=(3.0, 8.0), m
     x = jnp.concatenate([jnp.zeros(1), jnp.cumsum(0.5 * (cx[1:] + cx[:-1]) * dt)])
     y = jnp.concatenate([jnp.zeros(1), jnp.cumsum(0.5 * (cy[1:] + cy[:-1]) * dt)])
     return jnp.stack([x, y, phi, v], axis=1)
+
+
+def sample_graph_path(key, length: int, dt: float, speed_range=(3.0, 8.0), max_curvature=0.12):
+    """A random graph path ``x = integral of v dt, y = f(x)``, parameterised like the benchmark paths.
+
+    ``f`` mixes a sine (amplitude 0-2.5 m, wavelength 25-120 m) and two lane changes (+-4.5 m
+    over 12-40 m), each switched on at random and each scaled down to curvature ``max_curvature``;
+    the speed column ``v`` ramps once between two values in ``speed_range``. The rows run ahead
+    of ``v`` by the factor ``sqrt(1 + f'^2)``.
+    """
+    keys = jax.random.split(key, 9)
+    u = lambda k, lo, hi, shape=(): jax.random.uniform(k, shape, minval=lo, maxval=hi)
+    on = jax.random.bernoulli(keys[0], 0.7, (3,)).astype(jnp.float32)
+    t = jnp.arange(length) * dt
+    v0 = u(keys[1], *speed_range)
+    v1 = jnp.where(jax.random.bernoulli(keys[2], 0.5), u(keys[3], *speed_range), v0)
+    v = v0 + (v1 - v0) * _smoothstep((t - u(keys[4], 0.0, length * dt)) / u(keys[5], 2.0, 6.0))
+    x = jnp.concatenate([jnp.zeros(1), jnp.cumsum(0.5 * (v[1:] + v[:-1]) * dt)])
+
+    wavenumber = 2 * jnp.pi / u(keys[6], 25.0, 120.0)
+    amplitude = jnp.minimum(u(keys[7], 0.0, 2.5), max_curvature / wavenumber**2)
+    phase = 2 * jnp.pi * jax.random.uniform(keys[8])
+    y = on[0] * amplitude * jnp.sin(wavenumber * x + phase)
+    dy = on[0] * amplitude * wavenumber * jnp.cos(wavenumber * x + phase)
+    lane = jax.random.uniform(jax.random.fold_in(key, 1), (2, 3))
+    for i in range(2):
+        span = 12.0 + 28.0 * lane[i, 1]
+        height = jnp.clip(lane[i, 0] * 9.0 - 4.5, -2 * max_curvature * (span / jnp.pi) ** 2,
+                          2 * max_curvature * (span / jnp.pi) ** 2)
+        z = (x - lane[i, 2] * jnp.maximum(x[-1] - span, 1.0)) / span
+        inside = (z >= 0) & (z < 1)
+        y += on[1 + i] * 0.5 * height * (1 - jnp.cos(jnp.pi * jnp.clip(z, 0.0, 1.0)))
+        dy += on[1 + i] * jnp.where(inside, 0.5 * height * jnp.pi / span * jnp.sin(jnp.pi * z), 0.0)
+    return jnp.stack([x, y - y[0], jnp.arctan(dy), v], axis=1)
+
+
+@dataclass(frozen=True)
+class ReferenceFamily:
+    """The training references: which parametrisations are drawn, how often, and how far apart.
+
+    Every episode's reference table is one of three kinds, drawn with the given weights
+    (normalised to probabilities):
+
+    - ``arc_length``: :func:`sample_curvature_path`, rows exactly ``v T`` apart;
+    - ``graph``: :func:`sample_graph_path`, rows ahead of ``v`` on curves, as in the benchmark paths;
+    - ``speed_mismatch``: an arc-length geometry whose speed column is the spacing speed times
+      ``1 + e``, ``e ~ U[-mismatch, mismatch]`` per episode: a planner's speed profile above or
+      below the path's.
+
+    ``speed_range`` (m/s) and ``max_curvature`` (1/m) bound every kind alike.
+    """
+
+    arc_length: float = 1.0
+    graph: float = 1.0
+    speed_mismatch: float = 1.0
+    mismatch: float = 0.2
+    speed_range: tuple[float, float] = (3.0, 8.0)
+    max_curvature: float = 0.12
+
+    def __post_init__(self):
+        weights = (self.arc_length, self.graph, self.speed_mismatch)
+        if min(weights) < 0 or sum(weights) <= 0:
+            raise ValueError(f"reference family weights must be >= 0 with a positive sum, got {weights}")
+        if not 0 <= self.mismatch < 1:
+            raise ValueError(f"reference family mismatch must be in [0, 1), got {self.mismatch}")
+        if not 0 < self.speed_range[0] <= self.speed_range[1]:
+            raise ValueError(f"reference family speed_range must be 0 < low <= high, got {self.speed_range}")
+
+    @property
+    def probabilities(self) -> tuple[float, float, float]:
+        weights = (self.arc_length, self.graph, self.speed_mismatch)
+        return tuple(w / sum(weights) for w in weights)
+
+
+KINDS = ("arc_length", "graph", "speed_mismatch")
+
+
+def make_family(overrides: dict) -> ReferenceFamily:
+    """A :class:`ReferenceFamily` with ``overrides`` (JSON values: lists become tuples); unknown
+    keys are refused by name."""
+    known = [f.name for f in dataclasses.fields(ReferenceFamily)]
+    unknown = sorted(set(overrides) - set(known))
+    if unknown:
+        raise ValueError(f"unknown reference family key(s) {unknown}; known: {known}")
+    return ReferenceFamily(**{k: tuple(v) if isinstance(v, list) else v for k, v in overrides.items()})
+
+
+def sample_training_path(key, length: int, dt: float, family: ReferenceFamily = ReferenceFamily()):
+    """A training reference of ``length`` rows from ``family``; returns ``(rows, kind)`` with
+    ``kind`` the index of the drawn kind in :data:`KINDS`."""
+    k_kind, k_arc, k_graph, k_mismatch = jax.random.split(key, 4)
+    kind = jax.random.choice(k_kind, 3, p=jnp.asarray(family.probabilities))
+    arc = sample_curvature_path(k_arc, length, dt, family.speed_range, family.max_curvature)
+    graph = sample_graph_path(k_graph, length, dt, family.speed_range, family.max_curvature)
+    planner = arc.at[:, 3].multiply(1.0 + jax.random.uniform(k_mismatch, minval=-family.mismatch,
+                                                               maxval=family.mismatch))
+    rows = jnp.where(kind == 0, arc, jnp.where(kind == 1, graph, planner))
+    return rows, kind

@@ -5,6 +5,7 @@ twin; a path to a plant spec file (``.toml``) loads a user's MJCF plant without 
 """
 from __future__ import annotations
 
+import dataclasses
 from typing import Callable
 
 from transmpc_mjx.plants.base import Plant
@@ -23,8 +24,25 @@ def list_plants() -> list[tuple[str, str]]:
     return sorted(_FACTORIES)
 
 
-def get_plant(name: str, dynamics: str = "analytic") -> Plant:
-    """Build the plant ``name`` on the ``dynamics`` backend ("analytic" or "mjx")."""
+def get_plant(name: str, dynamics: str = "analytic", task_options: dict | None = None) -> Plant:
+    """Build the plant ``name`` on the ``dynamics`` backend ("analytic" or "mjx").
+
+    ``task_options`` are keyword arguments of the analytic plant's factory that shape its
+    training task (for the vehicle: ``reference_family``, ``reset_spread``); the MJX twin takes
+    its training references and resets from the analytic task built with them.
+    """
+    plant = _build(name, dynamics)
+    if not task_options:
+        return plant
+    try:
+        task = _FACTORIES[(name, "analytic")](**task_options)
+    except (KeyError, TypeError) as error:
+        raise ValueError(f"plant {name!r} takes no task options {sorted(task_options)} ({error})") from None
+    return dataclasses.replace(plant, sample_training_reference=task.sample_training_reference,
+                               sample_initial_state=task.sample_initial_state)
+
+
+def _build(name: str, dynamics: str) -> Plant:
     _register_builtin()
     if name.endswith(".toml"):
         from transmpc_mjx.plants.spec import load_spec_plant

@@ -68,6 +68,8 @@ class Plant:
       check_state: ``x -> bool`` JAX, False where the state left the model's validity.
       input_weights: the quadratic weights of the actions in the stage cost (effort metric C).
       mirror: the task's reflection symmetry, if it has one (:class:`Mirror`).
+      validation_paths: named reference paths (``references.resolve_path``) on which training
+        logs the closed-loop cost of the current policy; empty for tasks without paths.
     """
 
     name: str
@@ -92,6 +94,7 @@ class Plant:
     dynamics_kind: str = "analytic"
     extra: dict = field(default_factory=dict)
     mirror: Mirror | None = None
+    validation_paths: tuple[str, ...] = ()
 
     def __post_init__(self):
         if self.mirror is not None:

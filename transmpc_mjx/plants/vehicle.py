@@ -61,12 +61,15 @@ def initial_state(r0) -> np.ndarray:
     return np.array([r0[0], r0[1], r0[2], r0[3], 0.0, 0.0])
 
 
-def sample_initial_state(key, table):
-    """Training resets: a perturbed start around the first reference row (never vx < 0.5)."""
+RESET_SPREAD = (1.5, 1.5, 0.4, 2.0, 0.4, 0.4)  # half-widths of the uniform reset perturbation per state
+
+
+def sample_initial_state(key, table, spread: float = 1.0):
+    """Training resets: a start around the first reference row, perturbed uniformly within
+    ``spread`` times :data:`RESET_SPREAD` (never vx < 0.5)."""
     r0 = table[0]
-    k = jax.random.uniform(key, (6,), minval=-1.0, maxval=1.0)
-    return jnp.stack([r0[0] + 1.5 * k[0], r0[1] + 1.5 * k[1], r0[2] + 0.4 * k[2],
-                      jnp.maximum(r0[3] + 2.0 * k[3], 0.5), 0.4 * k[4], 0.4 * k[5]])
+    k = spread * jnp.asarray(RESET_SPREAD) * jax.random.uniform(key, (6,), minval=-1.0, maxval=1.0)
+    return jnp.stack([r0[0] + k[0], r0[1] + k[1], r0[2] + k[2], jnp.maximum(r0[3] + k[3], 0.5), k[4], k[5]])
 
 
 def check_state(x):
@@ -74,16 +77,22 @@ def check_state(x):
     return jnp.all(jnp.isfinite(x)) & (x[3] >= 0.0)
 
 
-def sample_training_reference(key, length):
-    return references.sample_curvature_path(key, length, T)
-
-
 def reference_from_path(path: references.Path, n_rows: int) -> np.ndarray:
     """The reference table ``[rx, ry, rphi, rv]`` of a path, ``n_rows`` long."""
     return references.extend_rows(path.rows, n_rows, path.dt)
 
 
-def make_vehicle() -> Plant:
+def make_vehicle(reference_family: dict | None = None, reset_spread: float = 1.0) -> Plant:
+    """The vehicle and its tracking task.
+
+    Args:
+      reference_family: overrides of :class:`transmpc_mjx.references.ReferenceFamily`, the
+        training references (e.g. ``{"graph": 0.5}``).
+      reset_spread: scale of the training reset perturbation (:data:`RESET_SPREAD`).
+    """
+    family = references.make_family(reference_family or {})
+    if not reset_spread > 0:
+        raise ValueError(f"reset_spread must be positive, got {reset_spread}")
     return Plant(
         name="vehicle", dt=T,
         state_names=("px", "py", "phi", "vx", "vy", "w"),
@@ -92,7 +101,8 @@ def make_vehicle() -> Plant:
         u_low=U_LOW, u_high=U_HIGH, input_weights=U_WEIGHTS,
         dynamics=dynamics, stage_cost=stage_cost, features=features,
         reference_from_path=reference_from_path,
-        sample_training_reference=sample_training_reference,
-        sample_initial_state=sample_initial_state,
+        sample_training_reference=lambda key, length: references.sample_training_path(key, length, T, family)[0],
+        sample_initial_state=lambda key, table: sample_initial_state(key, table, reset_spread),
         initial_state=initial_state, check_state=check_state,
+        validation_paths=references.VALIDATION_PATHS,
     )

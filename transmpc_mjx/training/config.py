@@ -40,6 +40,10 @@ class TrainConfig:
         unrolls fully: fewer, fused GPU kernels; same values up to float rounding).
       devices: accelerators the environments and minibatch are sharded over (0: all visible);
         changes results only by floating-point reduction order.
+      task: options of the plant's training task (``plants.get_plant(..., task_options)``); for
+        the vehicle ``reference_family`` (overrides of ``references.ReferenceFamily``: the mix of
+        arc-length, graph and speed-mismatch references) and ``reset_spread`` (scale of the
+        reset perturbation). Empty: the plant's defaults.
     """
 
     plant: str = "vehicle"
@@ -63,6 +67,7 @@ class TrainConfig:
     objective: str = "mean_cost"
     devices: int = 0
     rollout_unroll: int = 1
+    task: dict = field(default_factory=dict)
 
     def __post_init__(self):
         problems = []

@@ -28,6 +28,7 @@ from transmpc_mjx.plants import Plant
 from transmpc_mjx.policies import Policy
 from transmpc_mjx.training.buffer import ReplayBuffer
 from transmpc_mjx.training.config import TrainConfig
+from transmpc_mjx.training.validation import closed_loop_costs, make_validation_set, validation_metrics
 
 
 @struct.dataclass
@@ -88,6 +89,7 @@ class Trainer:
         self.replicated = NamedSharding(self.mesh, PartitionSpec())
         self.sharded = NamedSharding(self.mesh, PartitionSpec("data"))
         self.evaluation_set = jax.jit(self._evaluation_set)(jax.random.fold_in(jax.random.PRNGKey(config.seed), 1))
+        self.validation = make_validation_set(plant, policy)
         self.run_chunk = jax.jit(self._run_chunk, donate_argnums=0)
 
     # ----------------------------------------------------------------- environments
@@ -160,6 +162,15 @@ class Trainer:
         states, references, horizons = self.evaluation_set
         return jnp.mean(self.loss(params, states, references, horizons)[1] / horizons)
 
+    def evaluate(self, params) -> dict:
+        """What every chunk logs about the current policy: the held-out cost per step and, for
+        plants with validation paths, the closed-loop J there (``training.validation``)."""
+        metrics = {"eval_cost_per_step": self.evaluation_cost(params)}
+        if self.validation is not None:
+            costs = closed_loop_costs(self.plant, self.policy, params, self.validation)
+            metrics.update(validation_metrics(costs, self.validation))
+        return metrics
+
     # ----------------------------------------------------------------- the run
     def init(self, key) -> TrainState:
         k_params, k_envs, k_fill, k_run = jax.random.split(key, 4)
@@ -193,5 +204,5 @@ class Trainer:
         summary = {k: jnp.mean(v) for k, v in metrics.items()}
         summary["loss_last"] = metrics["loss"][-1]
         summary["skipped"] = jnp.sum(metrics["skipped"])
-        summary["eval_cost_per_step"] = self.evaluation_cost(state.params)
+        summary.update(self.evaluate(state.params))
         return state, summary

@@ -27,7 +27,7 @@ class TrainResult:
 
 def build(config: TrainConfig) -> tuple[Policy, Trainer]:
     """The policy and trainer a config describes (validates plant and policy names)."""
-    plant = get_plant(config.plant, config.dynamics)
+    plant = get_plant(config.plant, config.dynamics, config.task)
     policy = make_policy(config.policy, plant, config.n_max, **config.model)
     return policy, Trainer(config, plant, policy)
 
@@ -75,7 +75,7 @@ def train(config: TrainConfig, run_dir: str | Path | None = None, resume: bool =
     metrics: list[dict] = []
     out_of_time = False
     if int(state.step) == 0:
-        initial = {"step": 0, "eval_cost_per_step": float(jax.jit(trainer.evaluation_cost)(state.params))}
+        initial = {"step": 0, **{k: float(v) for k, v in jax.device_get(jax.jit(trainer.evaluate)(state.params)).items()}}
         metrics.append(initial)
         if run_dir is not None:
             checkpoint.append_log(run_dir, initial)
