@@ -41,17 +41,10 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from mujoco import mjx
 
+from transmpc_mjx.plants.files import MJCF_DIR  # noqa: F401 (the robots' folder, read from here)
+from transmpc_mjx.plants.mjx_import import mjx
 
-def _mjcf_dir() -> Path:
-    """The shipped robot models: ``mjcf/`` of a source checkout, else the copy a wheel installs
-    as ``transmpc_mjx/mjcf`` (pyproject maps it)."""
-    checkout = Path(__file__).resolve().parents[2] / "mjcf"
-    return checkout if checkout.is_dir() else Path(__file__).resolve().parents[1] / "mjcf"
-
-
-MJCF_DIR = _mjcf_dir()
 SOLVER_OPTIONS = ("iterations", "ls_iterations", "integrator", "solver")
 
 

@@ -1,0 +1,23 @@
+"""Where the shipped robots and example plant specs are, found without importing MuJoCo or jax.
+
+``mjcf/`` of a source checkout, else the copy a wheel installs as ``transmpc_mjx/mjcf``
+(pyproject maps it). Example specs (``mjcf/examples/<name>.toml``) load by name:
+``--plant cartpole``.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def _mjcf_dir() -> Path:
+    checkout = Path(__file__).resolve().parents[2] / "mjcf"
+    return checkout if checkout.is_dir() else Path(__file__).resolve().parents[1] / "mjcf"
+
+
+MJCF_DIR = _mjcf_dir()
+EXAMPLES_DIR = MJCF_DIR / "examples"
+
+
+def example_specs() -> dict[str, Path]:
+    """``{name: spec file}`` of the shipped example plants."""
+    return {path.stem: path for path in sorted(EXAMPLES_DIR.glob("*.toml"))}
