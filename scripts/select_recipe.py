@@ -1,0 +1,80 @@
+"""Choose the training recipe of an ablation by the rule written into its job list before it ran.
+
+    python scripts/select_recipe.py --runs /tmp/gpu_runs --jobs scripts/gpu_jobs_2026-12-16.txt --prefix abl-
+
+Waits until every ablation run of the job list (names ``<prefix><variant>-s<seed>``) has finished
+or was skipped, then scores each variant by the mean over its seeds of ``val_ratio`` in the last
+line of its training log (closed-loop J / IPOPT's J, averaged over the validation paths and
+horizons; an unfinished or non-finite run scores infinity). The lowest score wins, except that a
+variant trained for more iterations than the cheapest variant wins only if it beats the best
+cheapest-budget score by more than ``--budget-margin``. Writes ``recipe.json`` (scores, winner)
+and ``recipe.args`` (the winner's ``--set task=...`` argument) into ``--runs``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import re
+import time
+from pathlib import Path
+
+
+def ablation_runs(jobs: Path, prefix: str) -> list[str]:
+    names = [line.split()[1] for line in jobs.read_text().splitlines() if line.strip() and not line.startswith("#")]
+    return [name for name in names if name.startswith(prefix)]
+
+
+def finished(runs: Path, name: str) -> bool:
+    return (runs / name / "train.txt").is_file() or (runs / f"{name}.skipped").is_file()
+
+
+def run_score(run: Path) -> tuple[float, dict]:
+    """``(val_ratio of the last log line, config)``; infinity if the run did not finish."""
+    try:
+        config = json.loads((run / "config.json").read_text())
+        last = json.loads((run / "log.jsonl").read_text().splitlines()[-1])
+    except (OSError, IndexError, ValueError):
+        return math.inf, {}
+    ratio = last.get("val_ratio", math.inf)
+    if last.get("stopped_early") or last.get("step") != config.get("steps") or not math.isfinite(ratio):
+        return math.inf, config
+    return ratio, config
+
+
+def choose(scores: dict, steps: dict, margin: float) -> str:
+    cheapest = min(steps.values())
+    best_cheap = min((v for k, v in scores.items() if steps[k] == cheapest), default=math.inf)
+    allowed = {k: v for k, v in scores.items() if steps[k] == cheapest or v < best_cheap - margin}
+    return min(allowed, key=allowed.get)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=Path, required=True)
+    parser.add_argument("--jobs", type=Path, required=True)
+    parser.add_argument("--prefix", default="abl-")
+    parser.add_argument("--budget-margin", type=float, default=0.005)
+    parser.add_argument("--timeout", type=float, default=1200.0, help="seconds to wait for the runs")
+    args = parser.parse_args()
+    names = ablation_runs(args.jobs, args.prefix)
+    started = time.time()
+    while not all(finished(args.runs, n) for n in names) and time.time() - started < args.timeout:
+        time.sleep(10)
+    by_variant: dict[str, list] = {}
+    for name in names:
+        variant = re.sub(r"-s\d+$", "", name[len(args.prefix):])
+        by_variant.setdefault(variant, []).append((name, *run_score(args.runs / name)))
+    scores = {v: sum(r[1] for r in runs) / len(runs) for v, runs in by_variant.items()}
+    steps = {v: max(r[2].get("steps", 0) for r in runs) for v, runs in by_variant.items()}
+    winner = choose(scores, steps, args.budget_margin)
+    task = next(r[2]["task"] for r in by_variant[winner] if r[2])
+    report = {"scores": scores, "steps": steps, "winner": winner, "task": task,
+              "runs": {v: {r[0]: r[1] for r in runs} for v, runs in by_variant.items()}}
+    (args.runs / "recipe.json").write_text(json.dumps(report, indent=1) + "\n")
+    (args.runs / "recipe.args").write_text(f"--set task={json.dumps(task, separators=(',', ':'))}\n")
+    print(json.dumps(report, indent=1))
+
+
+if __name__ == "__main__":
+    main()
