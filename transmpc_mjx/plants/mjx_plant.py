@@ -42,7 +42,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from transmpc_mjx.plants.files import MJCF_DIR  # noqa: F401 (the robots' folder, read from here)
+from transmpc_mjx.mjcf_files import MJCF_DIR  # noqa: F401 (the robots' folder, read from here)
 from transmpc_mjx.plants.mjx_import import mjx
 
 SOLVER_OPTIONS = ("iterations", "ls_iterations", "integrator", "solver")

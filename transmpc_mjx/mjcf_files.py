@@ -1,4 +1,5 @@
-"""Where the shipped robots and example plant specs are, found without importing MuJoCo or jax.
+"""Where the shipped robots and example plant specs are, found without importing MuJoCo or jax
+(the command lines list the examples in ``--help``).
 
 ``mjcf/`` of a source checkout, else the copy a wheel installs as ``transmpc_mjx/mjcf``
 (pyproject maps it). Example specs (``mjcf/examples/<name>.toml``) load by name:
@@ -10,8 +11,8 @@ from pathlib import Path
 
 
 def _mjcf_dir() -> Path:
-    checkout = Path(__file__).resolve().parents[2] / "mjcf"
-    return checkout if checkout.is_dir() else Path(__file__).resolve().parents[1] / "mjcf"
+    here = Path(__file__).resolve().parent
+    return here.parent / "mjcf" if (here.parent / "mjcf").is_dir() else here / "mjcf"
 
 
 MJCF_DIR = _mjcf_dir()
