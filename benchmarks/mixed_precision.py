@@ -31,11 +31,12 @@ def main():
     p.add_argument("--run-dir", default="checkpoints/vehicle-transmpc-paper")
     p.add_argument("--batch", type=int, default=512, help="states per minibatch")
     args = c.parse(p, {"batch": 32})
+    from transmpc_mjx import load_controller
     from transmpc_mjx.training import build
-    from transmpc_mjx.training.checkpoint import load_config, load_policy_params
+    from transmpc_mjx.training.run_folder import load_config
 
     config = load_config(Path(args.run_dir))
-    params = load_policy_params(Path(args.run_dir))
+    params = load_controller(args.run_dir).params
     trainers = {dtype: build(config.replace(model={**config.model, "dtype": dtype}))[1]
                 for dtype in ("float32", "bfloat16")}
     envs = trainers["float32"]._reset(jax.random.PRNGKey(11), 2 * args.batch)

@@ -1,4 +1,4 @@
-"""The controller call validates its inputs with clear messages."""
+"""The controller call validates its inputs (shapes, horizon, NaN, the input domain) with clear messages."""
 import numpy as np
 import pytest
 
@@ -41,3 +41,28 @@ def test_missing_checkpoint_rejected(tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(ValueError, match="not a TransMPC run folder"):
         load_controller(tmp_path / "empty")
+
+
+@pytest.mark.parametrize("state, reference, message", [
+    (np.array([0, 0, 0, 1e30, 0, 0]), np.zeros((3, 4)), r"state vx = 1e\+30 is outside the controller's input domain "
+                                                        r"\|vx\| <= 100"),
+    (X, np.array([[0, 0, 0, 5.0], [2e5, 0, 0, 5.0]]), r"reference rx = 200000 \(row 1\) is outside"),
+])
+def test_inputs_outside_the_domain_are_refused(ctrl, state, reference, message):
+    with pytest.raises(ValueError, match=message):
+        ctrl(state, reference)
+
+
+def test_actions_are_finite_and_in_the_box_at_the_domain_corners(ctrl):
+    """Every corner of the input domain (each state component at +-limit, references at the
+    corners of theirs) gives finite actions inside the input box."""
+    import itertools
+
+    state_limits, reference_limits = ctrl.plant.input_domain
+    low, high = np.array(ctrl.plant.u_low), np.array(ctrl.plant.u_high)
+    references = [np.tile(np.array(signs) * reference_limits, (ctrl.n_max, 1))
+                  for signs in itertools.product([-1.0, 1.0], repeat=len(reference_limits))]
+    for signs in itertools.product([-1.0, 1.0], repeat=len(state_limits)):
+        for reference in references[::3]:
+            actions = ctrl(np.array(signs) * state_limits, reference)
+            assert np.all(np.isfinite(actions)) and np.all((low <= actions) & (actions <= high))

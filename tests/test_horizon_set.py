@@ -51,10 +51,19 @@ def test_closed_loop_runs_each_member_at_its_horizon(mlp_set):
     assert set(metrics["mlp"]["sine"]) == {3, 6}
 
 
-def test_cli_prints_parameter_counts(tmp_path, capsys):
-    assert train_main(["--policy", "bigru", "--preset", "tiny", "--steps", "100", "--out", str(tmp_path / "g"),
-                       "--no-summary"]) == 0
-    assert "x TransMPC's" in capsys.readouterr().out
+def test_cli_parameter_lines_compare_baselines_with_transmpc():
+    """The lines ``main`` prints before training (built, not trained: no compile)."""
+    from transmpc_mjx import get_plant
+    from transmpc_mjx.cli.train import parameter_lines
+    from transmpc_mjx.training import preset_config
+
+    plant, config = get_plant("vehicle"), preset_config("tiny")
+    (bigru,) = parameter_lines(plant, config.replace(policy="bigru"), None)
+    assert bigru.startswith("bigru: ") and "x TransMPC's" in bigru
+    (transmpc,) = parameter_lines(plant, config, None)
+    assert transmpc.startswith("transmpc: ") and "TransMPC's" not in transmpc  # not against itself
+    assert [line.split(":")[0] for line in parameter_lines(plant, config.replace(policy="mlp"), [3, 6])] == \
+        ["mlp (N = 3)", "mlp (N = 6)"]
 
 
 def test_horizons_are_rejected_for_variable_horizon_policies(tmp_path, capsys):

@@ -101,8 +101,10 @@ def test_contact_twin_runs_in_the_closed_loop_simulator():
     np.testing.assert_allclose(trajectory.states[-1, 3], 5.0, atol=0.2)
 
 
-def test_a_built_wheel_ships_the_robots(tmp_path):
-    """A non-editable install finds the robots inside the package (pyproject maps mjcf/ there)."""
+def test_a_built_wheel_ships_the_robots_and_its_own_command_lines(tmp_path):
+    """A non-editable install finds the robots inside the package (pyproject maps mjcf/ there),
+    installs no top-level ``train``/``eval`` packages, and offers the command lines as console
+    scripts and ``python -m transmpc_mjx.cli.*``, with the example specs by name."""
     root, source = Path(__file__).resolve().parents[1], tmp_path / "source"  # a copy: builds write into the tree
     source.mkdir()
     for part in ("pyproject.toml", "README.md"):
@@ -112,10 +114,18 @@ def test_a_built_wheel_ships_the_robots(tmp_path):
     pip = [sys.executable, "-m", "pip", "-q"]
     subprocess.run(pip + ["wheel", "--no-deps", str(source), "-w", str(tmp_path / "wheel")], check=True)
     wheel = next((tmp_path / "wheel").glob("*.whl"))
-    assert {f"transmpc_mjx/mjcf/{robot}" for robot in ROBOTS} <= set(zipfile.ZipFile(wheel).namelist())
+    names = set(zipfile.ZipFile(wheel).namelist())
+    assert {f"transmpc_mjx/mjcf/{robot}" for robot in ROBOTS} <= names
+    assert {name.split("/")[0] for name in names if not name.split("/")[0].endswith(".dist-info")} == {"transmpc_mjx"}
+    scripts = next(name for name in names if name.endswith("entry_points.txt"))
+    assert "transmpc-train = transmpc_mjx.cli.train:main" in zipfile.ZipFile(wheel).read(scripts).decode()
     subprocess.run(pip + ["install", "--no-deps", "--target", str(tmp_path / "site"), str(wheel)], check=True)
     found = subprocess.run(
         [sys.executable, "-c", "from transmpc_mjx.plants.mjx_plant import MJCF_DIR; print(MJCF_DIR)"],
         cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(tmp_path / "site")},
-        capture_output=True, text=True, check=True).stdout.splitlines()[-1]  # mjx prints notices first
+        capture_output=True, text=True, check=True).stdout.splitlines()[-1]
     assert Path(found) == tmp_path / "site" / "transmpc_mjx" / "mjcf"
+    helped = subprocess.run([sys.executable, "-m", "transmpc_mjx.cli.train", "--help"], cwd=tmp_path,
+                            env={**os.environ, "PYTHONPATH": str(tmp_path / "site")}, capture_output=True, text=True,
+                            check=True).stdout
+    assert "python -m transmpc_mjx.cli.train" in helped and "cartpole" in helped

@@ -27,16 +27,17 @@ def test_example_spec_builds_the_plant():
     assert plant.dynamics_kind == "mjx" and plant.dt == 0.05
 
 
-def test_train_cli_on_the_spec_file_lowers_the_cost(tmp_path):
-    """``python -m train --plant cartpole.toml --dynamics mjx`` (tiny preset, one chunk): the
-    fixed evaluation cost after training is below the untrained policy's."""
+def test_train_cli_on_the_example_spec_lowers_the_cost(tmp_path):
+    """``python -m train --plant cartpole --dynamics mjx`` (the shipped spec by name; tiny preset,
+    one chunk): the fixed evaluation cost after training is below the untrained policy's."""
+    from transmpc_mjx import load_controller
     from transmpc_mjx.cli.train import main
 
     out = tmp_path / "run"
-    assert main(["--plant", str(EXAMPLE), "--dynamics", "mjx", "--preset", "tiny", "--steps", "100",
+    assert main(["--plant", "cartpole", "--dynamics", "mjx", "--preset", "tiny", "--steps", "100",
                  "--out", str(out), "--no-summary"]) == 0
     log = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
-    assert (out / "policy").is_dir()
+    assert load_controller(out).plant.name == "cartpole"
     assert log[-1]["eval_cost_per_step"] < 0.9 * log[0]["eval_cost_per_step"]
 
 

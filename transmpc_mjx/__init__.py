@@ -1,7 +1,18 @@
 """TransMPC-MJX: explicit MPC with an encoder-only Transformer, trained through analytic models or
-MuJoCo MJX physics, and judged against IPOPT on the same problem."""
-from transmpc_mjx.controller import Controller, load_controller
-from transmpc_mjx.plants import get_plant, list_plants
-from transmpc_mjx.policies import list_policies, make_policy
+MuJoCo MJX physics, and judged against IPOPT on the same problem.
 
-__all__ = ["Controller", "get_plant", "list_plants", "list_policies", "load_controller", "make_policy"]
+The names below load on first use, so importing the package (and the command lines'
+``--help``) does not import jax.
+"""
+import importlib
+
+_EXPORTS = {"Controller": "transmpc_mjx.controller", "load_controller": "transmpc_mjx.controller",
+            "get_plant": "transmpc_mjx.plants", "list_plants": "transmpc_mjx.plants",
+            "list_policies": "transmpc_mjx.policies", "make_policy": "transmpc_mjx.policies"}
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name not in _EXPORTS:
+        raise AttributeError(f"module 'transmpc_mjx' has no attribute {name!r}")
+    return getattr(importlib.import_module(_EXPORTS[name]), name)

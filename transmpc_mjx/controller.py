@@ -40,6 +40,23 @@ def check_inputs(state, reference, n_x: int, n_ref: int, n_max: int, fixed_horiz
     return state, reference
 
 
+def check_domain(state: np.ndarray, reference: np.ndarray, plant) -> None:
+    """Refuse finite inputs outside the plant's input domain (``Plant.input_domain``), where
+    float32 arithmetic could overflow to NaN actions; inside it actions stay in the box.
+
+    Raises ValueError naming the first component outside and its limit.
+    """
+    state_limits, reference_limits = plant.input_domain
+    for values, limits, names, what in ((state[None], state_limits, plant.state_names, "state"),
+                                        (reference, reference_limits, plant.reference_names, "reference")):
+        outside = np.abs(values) > limits
+        if outside.any():
+            row, col = np.argwhere(outside)[0]
+            where = "" if what == "state" else f" (row {row})"
+            raise ValueError(f"{what} {names[col]} = {values[row, col]:.6g}{where} is outside the controller's input "
+                             f"domain |{names[col]}| <= {limits[col]:.6g} (docs/problem.md#input-domain)")
+
+
 class Controller:
     """A learned explicit MPC controller: state and N reference rows in, N actions out."""
 
@@ -54,6 +71,7 @@ class Controller:
     def __call__(self, state, reference) -> np.ndarray:
         state, reference = check_inputs(state, reference, self.plant.n_x, self.plant.n_ref, self.n_max,
                                         self.policy.fixed_horizon)
+        check_domain(state, reference, self.plant)
         horizon = reference.shape[0]
         padded = np.concatenate([reference, np.repeat(reference[-1:], self.n_max - horizon, axis=0)], axis=0)
         actions = self._apply(state.astype(np.float32), padded.astype(np.float32), np.int32(horizon))
@@ -102,9 +120,7 @@ LEARNED = (Controller, HorizonSet)
 
 def load_controller(path: str | Path) -> Controller | HorizonSet:
     """The controller trained in run folder ``path`` (``checkpoints/<plant>-<policy>-<preset>``)."""
-    from transmpc_mjx.training import checkpoint
-
-    from transmpc_mjx.training import horizon_set
+    from transmpc_mjx.training import checkpoint, horizon_set, run_folder
 
     path = Path(path)
     if not path.is_dir():
@@ -112,11 +128,11 @@ def load_controller(path: str | Path) -> Controller | HorizonSet:
     if (path / horizon_set.MANIFEST).is_file():
         members = {n: load_controller(folder) for n, folder in horizon_set.member_folders(path).items()}
         return HorizonSet(members, name=path.name)
-    config = checkpoint.load_config(path)
-    plant = get_plant(config.plant, config.dynamics)
-    policy = make_policy(config.policy, plant, config.n_max, **config.model)
-    template = jax.eval_shape(policy.init, jax.random.PRNGKey(0))
-    params = checkpoint.load_policy_params(path)
-    if jax.tree.structure(params) != jax.tree.structure(template):
-        raise ValueError(f"{path}: saved parameters do not match the {config.policy!r} architecture of its config")
-    return Controller(policy, params, name=path.name)
+    config = run_folder.load_config(path)
+    try:
+        plant = get_plant(config.plant, config.dynamics)
+        policy = make_policy(config.policy, plant, config.n_max, **config.model)
+        template = jax.eval_shape(policy.init, jax.random.PRNGKey(0))
+    except Exception as error:  # an edited config: unknown names, or sizes Flax cannot build
+        raise ValueError(f"{path / run_folder.CONFIG_FILE} does not describe a policy: {error}") from None
+    return Controller(policy, checkpoint.load_policy_params(path, template), name=path.name)

@@ -20,6 +20,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
+from transmpc_mjx.cli import catalog
+
 # IPOPT and MUMPS run on one thread; keep the BLAS under them on one too (set before casadi loads).
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
@@ -112,6 +114,11 @@ def _learned_or_fail(args) -> dict:
 
 
 def _sweep(args, learned) -> list[int]:
+    """The accuracy and timing horizons: --horizons (checked against each N_max) or 1..N_max."""
+    from transmpc_mjx.evaluation.closed_loop_study import check_horizons
+
+    if args.sweep:
+        check_horizons(learned, args.sweep)
     return args.sweep or list(range(1, max(c.n_max for c in learned.values()) + 1))
 
 
@@ -175,7 +182,8 @@ def _accuracy_arguments(p):
 
 def _closed_loop_arguments(p):
     p.add_argument("--ipopt", action="store_true", help="also run IPOPT MPC (or list 'ipopt' in --checkpoint)")
-    p.add_argument("--paths", nargs="+", default=["sine", "dlc"], help="built-in paths and/or CSV files t,x,y[,phi][,v]")
+    p.add_argument("--paths", nargs="+", default=["sine", "dlc"],
+                   help=catalog.paths_help() + " (default: %(default)s)")
     p.add_argument("--horizons", dest="horizons", type=positive_int, nargs="+", default=[5, 10, 15, 20],
                    help="closed-loop horizons N")
     p.add_argument("--steps", type=positive_int, default=170, help="closed-loop steps (SPEC: 170)")
@@ -254,15 +262,14 @@ def run_export(args, out: Path) -> str:
         if (Path(run) / MANIFEST).is_file():
             raise ValueError(f"{run}: a horizon set exports member by member (give its N<n> folders)")
         target = out / Path(run).name if len(args.checkpoint) > 1 else out
-        sections.append(export_run(run, target, platforms=tuple(args.platforms.split(",")), latency=not args.no_latency))
+        platforms = {} if args.platforms is None else {"platforms": tuple(args.platforms.split(","))}
+        sections.append(export_run(run, target, **platforms, latency=not args.no_latency))
     return "\n\n".join(sections)
 
 
 def _export_arguments(p):
-    from transmpc_mjx.export import DEFAULT_PLATFORMS
-
     p.add_argument("--no-latency", action="store_true", help="skip the batch-1 latency of the artifacts")
-    p.add_argument("--platforms", default=",".join(DEFAULT_PLATFORMS), help="comma-separated backends, e.g. cpu,cuda")
+    p.add_argument("--platforms", help="comma-separated backends, e.g. cpu,cuda (default: export.DEFAULT_PLATFORMS)")
 
 
 SUBCOMMANDS: dict[str, Subcommand] = {
@@ -289,7 +296,8 @@ def build_parser(prog: str = "transmpc-eval") -> argparse.ArgumentParser:
         p = commands.add_parser(name, help=command.help, description=command.help)
         p.add_argument("--checkpoint", nargs="+", default=[], metavar="RUN",
                        help="run folders of learned controllers (and/or 'ipopt')")
-        p.add_argument("--plant", help="plant name (default: the checkpoints'); '<plant>-mjx' for its MJX twin, '<plant>-contact' for MuJoCo contact")
+        p.add_argument("--plant", help=f"plant: {', '.join(catalog.PLANTS)} (default: the checkpoints'); "
+                                       f"'<plant>-mjx' for its MJX twin, '<plant>-contact' for MuJoCo contact")
         p.add_argument("--out", type=Path, help=f"output folder (default runs/eval/{name})")
         command.add_arguments(p)
     return parser

@@ -1,33 +1,51 @@
 """transmpc-train (python -m train in a checkout): train an explicit MPC policy and write a run folder.
 
-The library does the work (transmpc_mjx.training.train); this file parses, draws the progress
-bar and prints a closed-loop summary.
+The library does the work (transmpc_mjx.training.train); this module parses, checks the run
+folder before jax is imported, reports compiling and progress, and prints a closed-loop summary.
 """
 from __future__ import annotations
 
 import argparse
+import hashlib
+import json
 import sys
 from pathlib import Path
 
+from transmpc_mjx.cli import catalog
+from transmpc_mjx.training import run_folder
+from transmpc_mjx.training.config import PRESETS, TrainConfig, parse_overrides, preset_config
+from transmpc_mjx.training.horizon_set import member_config, member_folder
+
 DYNAMICS = ("analytic", "mjx")
+# Seconds from the start of a run to its first chunk (building, the initial evaluation,
+# compiling), measured with `python -m train --dynamics D --preset P` on an idle 2-core CPU
+# (AMD EPYC, jax 0.10.2); the paper preset's on an H100 (first chunk minus a median chunk, from
+# the committed checkpoints' logs).
+COMPILE_SECONDS = {("analytic", "tiny"): (10, "an idle 2-core CPU"), ("mjx", "tiny"): (25, "an idle 2-core CPU"),
+                   ("analytic", "default"): (25, "an idle 2-core CPU"), ("mjx", "default"): (60, "an idle 2-core CPU"),
+                   ("analytic", "paper"): (25, "an H100"), ("mjx", "paper"): (50, "an H100")}
 
 
 def parse_args(argv=None, prog: str = "transmpc-train") -> argparse.Namespace:
-    from transmpc_mjx.training import PRESETS
-
     parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     parser.add_argument("--dynamics", choices=DYNAMICS, default="analytic",
-                        help="model to back-propagate the MPC cost through")
-    parser.add_argument("--plant", default="vehicle", help="registered plant name, or a plant spec .toml")
-    parser.add_argument("--policy", default="transmpc", help="policy architecture")
+                        help="model to back-propagate the MPC cost through (default: %(default)s)")
+    parser.add_argument("--plant", default="vehicle", help=catalog.plant_help() + " (default: %(default)s)")
+    parser.add_argument("--policy", default="transmpc",
+                        help=f"policy architecture: {', '.join(catalog.POLICIES)} (default: %(default)s)")
     parser.add_argument("--preset", default="default", choices=sorted(PRESETS),
-                        help="default: 2-core CPU in about 6 min; paper: paper scale for a GPU; tiny: smoke test")
-    parser.add_argument("--steps", type=int, help="learning iterations (overrides the preset)")
-    parser.add_argument("--seed", type=int, help="random seed (overrides the preset)")
+                        help="default: a 2-core CPU in about 6 min; paper: paper scale, for a GPU; tiny: smoke test (default: %(default)s)")
+    parser.add_argument("--steps", type=int, help="learning iterations (default: the preset's)")
+    parser.add_argument("--seed", type=int, help="random seed (default: the preset's)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=JSON",
                         help="override any config value, e.g. --set batch_size=512 --set 'model={\"d_embed\":128}'")
-    parser.add_argument("--out", type=Path, help="run folder (default runs/<plant>-<policy>-<preset>)")
-    parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    parser.add_argument("--out", type=Path, help="run folder (default: runs/<plant>[-mjx]-<policy>-<preset>, plus "
+                                                 "the --steps/--seed/--set changes, e.g. ...-default-steps50)")
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument("--resume", action="store_true",
+                      help="continue the run in --out from its last checkpoint (one killed before its first "
+                           "checkpoint starts over)")
+    mode.add_argument("--overwrite", action="store_true", help="delete the run in --out and start over")
     parser.add_argument("--time-limit", type=float, metavar="SECONDS",
                         help="stop (checkpointed, resumable) after the chunk that ends past this time")
     parser.add_argument("--horizons", type=int, nargs="+", metavar="N",
@@ -36,9 +54,7 @@ def parse_args(argv=None, prog: str = "transmpc-train") -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
-def make_config(args):
-    from transmpc_mjx.training import parse_overrides, preset_config
-
+def make_config(args) -> TrainConfig:
     overrides = {"plant": args.plant, "policy": args.policy, "dynamics": args.dynamics,
                  "steps": args.steps, "seed": args.seed, **parse_overrides(args.set)}
     base = preset_config(args.preset)
@@ -54,20 +70,64 @@ def _largest_divisor(n: int, at_most: int) -> int:
     return max(d for d in range(1, at_most + 1) if n % d == 0)
 
 
-def progress_bar(config, label: str):
-    """A tqdm bar fed by the training callback (closes itself at the run's last chunk)."""
-    from tqdm import tqdm
+def default_out(args, config: TrainConfig) -> Path:
+    """``runs/<plant>[-mjx]-<policy>-<preset>``, plus one part per --steps/--seed/--set value, so a
+    shortened or changed run never lands in the folder of the preset's own run."""
+    parts = [Path(config.plant).stem + ("-mjx" if config.dynamics == "mjx" else ""), config.policy, config.preset]
+    changes = {"steps": args.steps, "seed": args.seed, **parse_overrides(args.set)}
+    for key, value in sorted((k, v) for k, v in changes.items() if v is not None):
+        text = json.dumps(value, sort_keys=True)
+        parts.append(key + (text if text.replace(".", "").replace("-", "").isalnum() and len(text) <= 12
+                            else hashlib.sha1(text.encode()).hexdigest()[:6]))
+    return Path("runs") / "-".join(parts)
 
-    bar = tqdm(total=config.steps, desc=label, unit="it")
 
-    def update(record):
-        bar.n = record["step"]
-        bar.set_postfix(cost=f"{record['loss']:.4g}", eval_cost_per_step=f"{record['eval_cost_per_step']:.4g}",
-                        skipped=int(record["skipped"]))
-        bar.refresh()
-        if record["step"] >= config.steps or record.get("stopped_early"):
-            bar.close()
-    return update
+class Progress:
+    """The training callback: says "compiling" with an estimate, then draws a tqdm bar whose rate
+    and time left count from the first chunk, so the compile does not distort them."""
+
+    def __init__(self, config: TrainConfig, label: str):
+        self.config, self.label, self.bar = config, label, None
+        estimate = COMPILE_SECONDS.get((config.dynamics, config.preset))
+        about = f" (about {estimate[0]} s on {estimate[1]}, more under load)" if estimate else ""
+        print(f"{label}: compiling{about} ...", file=sys.stderr, flush=True)
+
+    def __call__(self, record: dict) -> None:
+        from tqdm import tqdm
+
+        if self.bar is None:
+            print(f"{self.label}: compiled in {record.get('compile_seconds', 0.0):.0f} s", file=sys.stderr)
+            start = record["step"] - self.config.chunk
+            self.bar = tqdm(total=self.config.steps, initial=start, desc=self.label, unit="it")
+            self.bar.start_t -= record["seconds"]  # the first chunk's own time: a rate at once
+        self.bar.n = record["step"]
+        postfix = {"cost": f"{record['loss']:.4g}", "eval_cost_per_step": f"{record['eval_cost_per_step']:.4g}"}
+        if "val_ratio" in record:
+            postfix["val_ratio"] = f"{record['val_ratio']:.3f}"
+        self.bar.set_postfix(postfix, skipped=int(record["skipped"]))
+        self.bar.refresh()
+        if record["step"] >= self.config.steps or record.get("stopped_early"):
+            self.bar.close()
+
+
+def parameter_lines(plant, config: TrainConfig, horizons) -> list[str]:
+    """Each trained network's parameter count, against TransMPC's at the same sizes."""
+    import jax
+
+    from transmpc_mjx import policies
+
+    def count(name, model):
+        module = policies.make_policy(name, plant, config.n_max, **model)
+        return policies.count_parameters(jax.eval_shape(module.init, jax.random.PRNGKey(0)))
+
+    reference = count("transmpc", config.model)
+    lines = []
+    for n in horizons or [None]:
+        member = config if n is None else member_config(config, n)
+        size = count(member.policy, member.model)
+        against = "" if member.policy == "transmpc" else f" ({size / reference:.2f} x TransMPC's {reference:,} at these sizes)"
+        lines.append(f"{member.policy}{'' if n is None else f' (N = {n})'}: {size:,} parameters{against}")
+    return lines
 
 
 def report(result, out: Path, summary: bool) -> None:
@@ -90,40 +150,34 @@ def report(result, out: Path, summary: bool) -> None:
 
 def main(argv=None, prog: str = "transmpc-train") -> int:
     args = parse_args(argv, prog)
-    try:
-        import jax
-
+    try:  # everything up to the run folder's check imports no jax: refusals come at once
+        config = make_config(args)
+        out = args.out or default_out(args, config)
+        members = {n: member_config(config, n) for n in args.horizons or []}
+        folders = {member_folder(out, n): c for n, c in members.items()} or {out: config}
+        for folder, folder_config in folders.items():
+            note = run_folder.plan_run(folder, folder_config, args.resume, args.overwrite).note
+            if note:
+                print(note, file=sys.stderr)
         from transmpc_mjx import plants, policies
         from transmpc_mjx.training import train
-        from transmpc_mjx.training.horizon_set import member_config, member_folder, train_horizon_set
+        from transmpc_mjx.training.horizon_set import train_horizon_set
 
-        config = make_config(args)
         plant = plants.get_plant(config.plant, config.dynamics)
         policy = policies.make_policy(config.policy, plant, config.n_max, **config.model)
         if args.horizons and policy.fixed_horizon is None:
             raise ValueError(f"--horizons is for fixed-horizon policies (mlp); {config.policy!r} serves every "
                              f"N in 1..{config.n_max} with one network")
-        plant_name = Path(config.plant).stem
-        backend = "-mjx" if config.dynamics == "mjx" else ""
-        out = args.out or Path("runs") / f"{plant_name}{backend}-{config.policy}-{config.preset}"
-        label = f"training {plant_name} ({config.dynamics})"
-        def parameters(name, model):
-            module = policies.make_policy(name, plant, config.n_max, **model)
-            return policies.count_parameters(jax.eval_shape(module.init, jax.random.PRNGKey(0)))
-
-        reference_size = parameters("transmpc", config.model)
-        for n in args.horizons or [None]:
-            member = config if n is None else member_config(config, n)
-            size = parameters(member.policy, member.model)
-            print(f"{member.policy}{'' if n is None else f' (N = {n})'}: {size:,} parameters "
-                  f"({size / reference_size:.2f} x TransMPC's {reference_size:,} at these sizes)")
-        common = dict(resume=args.resume, time_limit=args.time_limit)
+        for line in parameter_lines(plant, config, args.horizons):
+            print(line)
+        label = f"training {Path(config.plant).stem} ({config.dynamics})"
+        common = dict(resume=args.resume, overwrite=args.overwrite, time_limit=args.time_limit)
         if args.horizons:
             results = train_horizon_set(config, args.horizons, out, **common,
-                                        make_callback=lambda n, c: progress_bar(c, f"{label}, N = {n}"))
+                                        make_callback=lambda n, c: Progress(c, f"{label}, N = {n}"))
             runs = [(result, member_folder(out, n)) for n, result in results.items()]
         else:
-            runs = [(train(config, out, callback=progress_bar(config, label), **common), out)]
+            runs = [(train(config, out, callback=Progress(config, label), **common), out)]
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

@@ -12,7 +12,7 @@ import numpy as np
 from tqdm import tqdm
 
 from transmpc_mjx.closed_loop import N_STEPS, Trajectory, simulate_controller, simulate_policy, tracking_metrics
-from transmpc_mjx.controller import LEARNED
+from transmpc_mjx.controller import LEARNED, HorizonSet
 from transmpc_mjx.mpc import IpoptMPC
 from transmpc_mjx.plants.base import Plant
 from transmpc_mjx.references import resolve_path
@@ -28,6 +28,23 @@ def horizons_of(controller, horizons) -> list[int]:
     if isinstance(controller, LEARNED):
         return [n for n in horizons if controller.serves(n)]
     return [n for n in horizons if n <= controller.n_max]
+
+
+def check_horizons(controllers: dict, horizons) -> None:
+    """Refuse horizons beyond a learned controller's N_max, and requests that no controller
+    serves at all; a horizon set leaves the horizons it has no member for blank.
+
+    Raises ValueError naming the controller and what it serves.
+    """
+    for name, controller in controllers.items():
+        beyond = sorted({int(n) for n in horizons if n > controller.n_max})
+        if beyond and isinstance(controller, LEARNED):
+            served = (f"N = {', '.join(map(str, controller.horizons))}" if isinstance(controller, HorizonSet)
+                      else f"N = 1..{controller.n_max}")
+            raise ValueError(f"controller {name!r} serves {served} (N_max = {controller.n_max}); "
+                             f"cannot run horizon(s) {beyond}")
+    if controllers and not any(horizons_of(c, horizons) for c in controllers.values()):
+        raise ValueError(f"no controller serves any of the horizons {sorted(horizons)}")
 
 
 def run_one(plant: Plant, controller, table: np.ndarray, horizon: int, n_steps: int,
@@ -48,12 +65,13 @@ def run_one(plant: Plant, controller, table: np.ndarray, horizon: int, n_steps: 
 
 def run_closed_loop(plant: Plant, controllers: dict, paths, horizons, n_steps: int = N_STEPS, step_fn=None,
                     progress: bool = True):
-    """Every controller on every path at every horizon it serves.
+    """Every controller on every path at every horizon it serves (:func:`check_horizons`).
 
     Returns ``(metrics, trajectories)``: ``metrics[controller][path][N]`` is the dict of
     :func:`transmpc_mjx.closed_loop.tracking_metrics` (plus ``solver_failures`` and
     ``median_solve_time`` for IPOPT); ``trajectories`` has the same keys.
     """
+    check_horizons(controllers, horizons)
     controllers = {name: lenient(c) if isinstance(c, IpoptMPC) else c for name, c in controllers.items()}
     n_rows = n_steps + max([*horizons, *(c.n_max for c in controllers.values())]) + 1
     resolved = [resolve_path(spec, n_rows, plant.dt) for spec in paths]

@@ -8,17 +8,19 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 
-def _save(fig, file: Path, integer_x: bool = False) -> Path:
-    """Write ``fig`` as PNG (integer ticks on x for plots against N or a step index)."""
+def _save(fig, file: Path, integer_x: bool = False, rect=(0, 0, 1, 1)) -> Path:
+    """Write ``fig`` as PNG (integer ticks on x for plots against N or a step index; ``rect``: the
+    part of the figure the panels fill, the rest left to a figure legend)."""
     if integer_x:
         for ax in fig.axes:
             ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     file = Path(file)
     file.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
+    fig.tight_layout(rect=rect)
     fig.savefig(file, dpi=120)
     plt.close(fig)
     return file
@@ -63,37 +65,65 @@ def plot_accuracy_first_action(accuracy: dict, file: Path) -> Path:
     return _save(fig, file, integer_x=True)
 
 
+# Units of the state, input and reference names the built-in plants use (axis labels).
+UNITS = {"px": "m", "py": "m", "phi": "rad", "vx": "m/s", "vy": "m/s", "w": "rad/s", "v": "m/s",
+         "ax": "m/s²", "delta": "rad", "dv": "m/s per step", "dw": "rad/s per step",
+         "ox_rel": "m", "oy_rel": "m", "r_obs": "m"}
+# Line styles of the controllers in order; IPOPT, the reference solution, is always dashed and beneath.
+LEARNED_STYLES = ("-", "-.", ":", (0, (5, 1, 1, 1)))
+IPOPT_STYLE = dict(ls="--", lw=1.6, alpha=0.8, zorder=2)
+
+
+def _label(name: str) -> str:
+    return f"{name} [{UNITS[name]}]" if name in UNITS else name
+
+
 def plot_closed_loop(plant, trajectories: dict, path_name: str, file: Path) -> Path:
     """Fig. 6: the path, every state and every input over time for each controller and horizon.
 
-    ``trajectories`` is ``{controller: {N: Trajectory}}`` for one path. Reference columns are drawn
-    over the first states they track (the plants' convention: r = [x, y, phi, v] against px, py, phi, v).
+    ``trajectories`` is ``{controller: {N: Trajectory}}`` for one path. Colour says the horizon,
+    line style the controller: learned controllers solid (then dash-dot, dotted) on top, IPOPT
+    dashed beneath them, the reference dotted black, so no line hides another; one legend below
+    the panels names styles and colours (two short lists instead of one entry per run).
+    Reference columns are drawn over the first states they track (r = [x, y, phi, v] against
+    px, py, phi, v).
     """
-    runs = [(f"{name} N={n}", t) for name, per_n in trajectories.items() for n, t in sorted(per_n.items())]
+    controllers = list(trajectories)
+    horizons = sorted({n for per_n in trajectories.values() for n in per_n})
+    colours = dict(zip(horizons, plt.cm.viridis(np.linspace(0.0, 0.85, max(len(horizons), 1)))))
+    learned = iter(LEARNED_STYLES * len(controllers))
+    styles = {name: IPOPT_STYLE if name == "ipopt" else dict(ls=next(learned), lw=1.2, zorder=3)
+              for name in controllers}
+    runs = [(name, n, t) for name, per_n in trajectories.items() for n, t in sorted(per_n.items())]
     n_panels = 1 + plant.n_x + plant.n_u
     cols = 3
     rows = -(-n_panels // cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(5 * cols, 3 * rows), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(5 * cols, 3 * rows + 0.5), squeeze=False)
     axes = axes.ravel()
-    reference = runs[0][1].reference if runs else None
+    reference = runs[0][2].reference if runs else None
+    dotted = dict(color="black", ls=":", lw=1.4, zorder=1)
     if reference is not None:
-        axes[0].plot(reference[:, 0], reference[:, 1], "k--", lw=1.5, label="reference")
-    for label, t in runs:
-        axes[0].plot(t.states[:, 0], t.states[:, 1], lw=1, label=label)
+        axes[0].plot(reference[:, 0], reference[:, 1], **dotted)
+    for name, n, t in runs:
+        axes[0].plot(t.states[:, 0], t.states[:, 1], color=colours[n], **styles[name])
     axes[0].set(xlabel="x [m]", ylabel="y [m]", title=f"{path_name}: path")
-    axes[0].legend(fontsize=6)
     names = list(plant.state_names) + list(plant.input_names)
     for k, name in enumerate(names):
         ax = axes[1 + k]
-        for label, t in runs:
-            series = t.states[:, k] if k < plant.n_x else t.actions[:, k - plant.n_x]
-            ax.plot(np.arange(len(series)) * plant.dt, series, lw=1, label=label)
         if reference is not None and k < min(plant.n_ref, plant.n_x):
-            ax.plot(np.arange(len(reference)) * plant.dt, reference[:, k], "k--", lw=1, label="reference")
-        ax.set(xlabel="t [s]", title=name)
+            ax.plot(np.arange(len(reference)) * plant.dt, reference[:, k], **dotted)
+        for controller, n, t in runs:
+            series = t.states[:, k] if k < plant.n_x else t.actions[:, k - plant.n_x]
+            ax.plot(np.arange(len(series)) * plant.dt, series, color=colours[n], **styles[controller])
+        ax.set(xlabel="t [s]", ylabel=_label(name), title=name)
     for ax in axes[n_panels:]:
         ax.axis("off")
-    return _save(fig, file)
+    handles = [Line2D([], [], color="black", **{k: v for k, v in styles[c].items() if k != "zorder"}, label=c)
+               for c in controllers]
+    handles += [Line2D([], [], **{k: v for k, v in dotted.items() if k != "zorder"}, label="reference")]
+    handles += [Line2D([], [], color=colours[n], lw=3, label=f"N = {n}") for n in horizons]
+    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 8), fontsize=9, frameon=False)
+    return _save(fig, file, rect=(0, 0.5 / (3 * rows + 0.5), 1, 1))
 
 
 def plot_timing(timing: dict, file: Path) -> Path:

@@ -12,6 +12,12 @@ from pathlib import Path
 from transmpc_mjx.evaluation import plots
 
 CLOSED_LOOP_METRICS = ("dy", "dist", "J", "C")
+METRIC_LABELS = {"dy": "dy [m]", "dist": "dist [m]", "J": "J", "C": "C"}
+CLOSED_LOOP_LEGEND = ("Over steps 1..n of each run: dy = mean |py - ry| at the same time index [m]; dist = mean "
+                      "distance from (px, py) to the path curve [m]; J = sum of the stage cost l(x_k+1, r_k+1, u_k) "
+                      "(the MPC objective, unitless); C = its control-effort part; J / J_ipopt < 1 is a lower "
+                      "cost than IPOPT's; — the controller does not serve that N. Definitions: "
+                      "docs/problem.md#metrics.")
 RATIO_FLOOR = 1e-9  # below this J_ipopt is round-off (e.g. a straight stretch tracked exactly): no ratio
 
 
@@ -75,12 +81,12 @@ def closed_loop_markdown(metrics: dict, reference: str = "ipopt") -> str:
     controllers = list(metrics)
     paths = list(next(iter(metrics.values()))) if metrics else []
     horizons = sorted({n for per_path in metrics.values() for per_n in per_path.values() for n in per_n}, reverse=True)
-    sections = ["## Closed loop"]
+    sections = ["## Closed loop\n\n" + CLOSED_LOOP_LEGEND]
     for path in paths:
         get = lambda c, n, k: metrics[c][path].get(n, {}).get(k)
         rows = []
         for n in horizons:
-            rows += [[str(n), k, *[_fmt(get(c, n, k)) for c in controllers]] for k in CLOSED_LOOP_METRICS]
+            rows += [[str(n), METRIC_LABELS[k], *[_fmt(get(c, n, k)) for c in controllers]] for k in CLOSED_LOOP_METRICS]
             if reference in metrics and (get(reference, n, "J") or 0.0) > RATIO_FLOOR:
                 rows.append([str(n), f"J / J_{reference}",
                              *[_fmt(None if get(c, n, "J") is None else get(c, n, "J") / get(reference, n, "J"))
@@ -114,7 +120,8 @@ def timing_markdown(timing: dict) -> str:
     """Median time per sequence per N (wall and CPU) for IPOPT and each controller, the ratios,
     and the batch throughput."""
     names = list(timing["controllers"])
-    both = lambda t: f"{1e3 * t['wall']:.3f} / {1e3 * t['cpu']:.3f}"
+    both = lambda t: f"{1e3 * t['wall']:.3f} / {1e3 * t['cpu']:.3f}" + (  # noqa: E731
+        f" (p99 {1e3 * t['wall_p99']:.3f})" if "wall_p99" in t else "")
     header = ["N", "IPOPT [ms]", *[f"{c} [ms]" for c in names], *[f"IPOPT / {c}" for c in names]]
     rows = [[str(n), both(timing["ipopt"][n]),
              *[both(timing["controllers"][c][n]) if n in timing["controllers"][c] else "—" for c in names],
@@ -126,7 +133,8 @@ def timing_markdown(timing: dict) -> str:
                         [[c, *[f"{per_b[b]:.4g}" for b in batches]] for c, per_b in timing["throughput"].items()])
     return (f"## Run time\n\nMedian over {timing['n_calls']} calls after {timing['n_warmup']} warm-up calls, "
             f"inputs from IPOPT's closed loop on `{timing['path']}` (IPOPT warm-started). IPOPT and the policies "
-            f"(jit, batch 1) in the same run on the CPU: {timing['machine']}. Each cell is wall / CPU time: "
+            f"(batch 1) in the same run on the CPU: {timing['machine']}. Each cell is wall / CPU time (and the "
+            f"99th percentile of the wall time): "
             f"the process CPU time is what a call takes on an idle machine, the wall time also counts other "
             f"processes' use of the cores.\n\n"
             + _table(header, rows) + f"\n\nPolicy batch throughput at N = N_max (sequences/s) on "

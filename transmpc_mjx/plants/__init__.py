@@ -1,7 +1,8 @@
 """Plant registry: every plant is found by name, and the CLIs and tests enumerate it.
 
 Names are ``<plant>`` for the analytic model and ``<plant>`` with ``dynamics="mjx"`` for its MJX
-twin; a path to a plant spec file (``.toml``) loads a user's MJCF plant without library edits.
+twin; a path to a plant spec file (``.toml``) loads a user's MJCF plant without library edits,
+and a shipped example spec loads by its name (``cartpole``: ``mjcf/examples/cartpole.toml``).
 """
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import dataclasses
 from typing import Callable
 
 from transmpc_mjx.plants.base import Plant
+from transmpc_mjx.mjcf_files import example_specs
 
 _FACTORIES: dict[tuple[str, str], Callable[[], Plant]] = {}
 
@@ -44,15 +46,16 @@ def get_plant(name: str, dynamics: str = "analytic", task_options: dict | None =
 
 def _build(name: str, dynamics: str) -> Plant:
     _register_builtin()
-    if name.endswith(".toml"):
+    examples = example_specs()
+    if name.endswith(".toml") or name in examples:
         from transmpc_mjx.plants.spec import load_spec_plant
 
         if dynamics != "mjx":
-            raise ValueError(f"a plant spec file ({name}) describes an MJCF plant: use dynamics 'mjx'")
-        return load_spec_plant(name)
+            raise ValueError(f"plant {name!r} is a plant spec (an MJCF plant): use dynamics 'mjx'")
+        return load_spec_plant(examples.get(name, name))
     key = (name, dynamics)
     if key not in _FACTORIES:
-        known = ", ".join(f"{n} ({d})" for n, d in sorted(_FACTORIES))
+        known = ", ".join(f"{n} ({d})" for n, d in sorted(_FACTORIES)) + f"; example specs (mjx): {', '.join(examples)}"
         if any(n == name for n, _ in _FACTORIES):
             raise ValueError(f"plant {name!r} has no {dynamics!r} dynamics; registered: {known}")
         raise ValueError(f"unknown plant {name!r}; registered: {known}")

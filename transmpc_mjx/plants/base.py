@@ -15,6 +15,8 @@ import numpy as np
 
 from transmpc_mjx.ops import JAX_OPS
 
+DEFAULT_LIMIT = 1e6  # input magnitude a plant without its own limits accepts in every component
+
 
 @dataclass(frozen=True)
 class Mirror:
@@ -70,6 +72,10 @@ class Plant:
       mirror: the task's reflection symmetry, if it has one (:class:`Mirror`).
       validation_paths: named reference paths (``references.resolve_path``) on which training
         logs the closed-loop cost of the current policy; empty for tasks without paths.
+      state_limits / reference_limits: the controllers' input domain, ``|x_i| <= state_limits[i]``
+        and ``|r_j| <= reference_limits[j]`` (empty: :data:`DEFAULT_LIMIT` for every component).
+        Far wider than training, it is where float32 keeps the policy's arithmetic finite, so a
+        learned controller returns actions inside the box; it refuses inputs outside it.
     """
 
     name: str
@@ -95,6 +101,8 @@ class Plant:
     extra: dict = field(default_factory=dict)
     mirror: Mirror | None = None
     validation_paths: tuple[str, ...] = ()
+    state_limits: tuple[float, ...] = ()
+    reference_limits: tuple[float, ...] = ()
 
     def __post_init__(self):
         if self.mirror is not None:
@@ -120,6 +128,12 @@ class Plant:
     @property
     def n_ref(self) -> int:
         return len(self.reference_names)
+
+    @property
+    def input_domain(self) -> tuple[np.ndarray, np.ndarray]:
+        """(state limits (n_x,), reference limits (n_ref,)): the magnitudes a controller accepts."""
+        return (np.asarray(self.state_limits or (DEFAULT_LIMIT,) * self.n_x, float),
+                np.asarray(self.reference_limits or (DEFAULT_LIMIT,) * self.n_ref, float))
 
     def jax_cost(self, x_next, r, u):
         """Stage cost evaluated by JAX."""

@@ -48,6 +48,11 @@ U_LOW = (-U_HIGH[0], -U_HIGH[1])
 R_EGO, R_SAFE = 0.4765, 0.1  # half the rotation diameter; safety margin (m)
 REFERENCE_SPEED = 0.4        # m/s (paper Sec. VI)
 NO_OBSTACLE = 100.0          # distance (m) of the stand-in obstacle of an obstacle-free task
+# The controllers' input domain (docs/problem.md#input-domain): positions and obstacle offsets
+# within 100 km, unwrapped headings within 10^4 rad, speeds within 10 m/s and 10 rad/s, obstacle
+# radii within 100 m.
+STATE_LIMITS = (1e5, 1e5, 1e4, 10.0, 10.0, 1e5, 1e5, 100.0)
+REFERENCE_LIMITS = (1e5, 1e5, 1e4, 10.0)
 
 # Tracking weights on [px, py, phi, v] against [rx, ry, rphi, rv]. Position is isotropic (the
 # robot drives in any direction, unlike the car's x-aligned benchmark roads); heading and speed at
@@ -245,4 +250,5 @@ def make_diffdrive(variant: str = "diffdrive") -> Plant:
         sample_initial_state=sample_initial_state,
         initial_state=initial_state, check_state=check_state,
         extra={"task": "obstacle_avoidance", **options}, mirror=MIRROR,
+        state_limits=STATE_LIMITS, reference_limits=REFERENCE_LIMITS,
     )

@@ -19,6 +19,10 @@ KF, KR = -128915.5, -85943.6
 U_LOW, U_HIGH = (-3.0, -0.52), (3.0, 0.52)
 STATE_WEIGHTS = (0.2, 0.3, 0.2, 0.3)  # px, py, phi, vx against the reference
 VY_WEIGHT, W_WEIGHT, U_WEIGHTS = 0.1, 0.1, (0.05, 0.05)
+# The controllers' input domain (docs/problem.md#input-domain): positions within 100 km and
+# unwrapped headings within 10^4 rad (float32 resolves 8 mm and 1 mrad there; the policy reads
+# differences), speeds within 100 m/s and yaw rates within 100 rad/s.
+STATE_LIMITS, REFERENCE_LIMITS = (1e5, 1e5, 1e4, 100.0, 100.0, 100.0), (1e5, 1e5, 1e4, 100.0)
 
 
 def dynamics(x, u, ops):
@@ -105,4 +109,5 @@ def make_vehicle(reference_family: dict | None = None, reset_spread: float = 1.0
         sample_initial_state=lambda key, table: sample_initial_state(key, table, reset_spread),
         initial_state=initial_state, check_state=check_state,
         validation_paths=references.VALIDATION_PATHS,
+        state_limits=STATE_LIMITS, reference_limits=REFERENCE_LIMITS,
     )

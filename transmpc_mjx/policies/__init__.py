@@ -13,6 +13,7 @@ puts the switch between the two at the symmetric state itself, so the network ne
 """
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -32,6 +33,16 @@ def register_policy(name: str, builder: Callable[..., Any]) -> None:
 def list_policies() -> list[str]:
     _register_builtin()
     return sorted(_BUILDERS)
+
+
+def model_keys() -> set[str]:
+    """The config's ``model`` keys some registered architecture takes (its builder's keyword
+    arguments), and ``mirror``. One model dict serves every architecture, each taking its own."""
+    _register_builtin()
+    named = (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
+    return {"mirror"} | {parameter.name for builder in _BUILDERS.values()
+                         for parameter in list(inspect.signature(builder).parameters.values())[2:]
+                         if parameter.kind in named}
 
 
 @dataclass(frozen=True, eq=False)
@@ -69,6 +80,10 @@ def make_policy(name: str, plant: Plant, n_max: int, mirror: bool = False, **siz
     _register_builtin()
     if name not in _BUILDERS:
         raise ValueError(f"unknown policy {name!r}; registered: {', '.join(sorted(_BUILDERS))}")
+    unknown = set(sizes) - model_keys()
+    if unknown:
+        raise ValueError(f"unknown model key(s) {sorted(unknown)}: no architecture takes them; "
+                         f"known keys: {', '.join(sorted(model_keys()))}")
     if mirror and plant.mirror is None:
         raise ValueError(f"mirror=True, but plant {plant.name!r} declares no reflection symmetry")
     module = _BUILDERS[name](plant, n_max, **sizes)

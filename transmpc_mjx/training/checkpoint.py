@@ -1,38 +1,26 @@
 """Orbax checkpoints: the full training state for resuming, and a small policy folder for use.
 
-Layout of a run folder::
-
-    config.json        the TrainConfig (every value that affects the result)
-    train_state/<step> full TrainState (parameters, optimiser, environments, buffer, RNG, step),
-                       written by orbax's CheckpointManager, which finalises each step atomically
-                       (a temporary folder renamed when complete), so a killed run never leaves a
-                       half-written checkpoint behind
-    policy/            parameters only, what :func:`transmpc_mjx.load_controller` reads
-    log.jsonl          one line of metrics per chunk
+``train_state/<step>`` holds the full TrainState (parameters, optimiser, environments, buffer,
+RNG, step), written by orbax's CheckpointManager, which finalises each step atomically (a
+temporary folder renamed when complete), so a killed run never leaves a half-written checkpoint
+behind. ``policy/`` holds the parameters only; reading it checks every file it needs and every
+parameter's shape, so a damaged or mismatched folder is an error that names the file. The rest
+of the run folder (config, log) is :mod:`transmpc_mjx.training.run_folder`.
 """
 from __future__ import annotations
 
 import json
 import os
 import shutil
-import tempfile
 from pathlib import Path
 
 import jax
 import orbax.checkpoint as ocp
 
-from transmpc_mjx.training.config import TrainConfig
+from transmpc_mjx.training.run_folder import CONFIG_FILE, POLICY_DIR, STATE_DIR, load_config  # noqa: F401 (read here too)
 
-CONFIG_FILE, LOG_FILE, POLICY_DIR, STATE_DIR = "config.json", "log.jsonl", "policy", "train_state"
-
-
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and a rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
+# orbax's metadata files, JSON; array data lives in OCDBT files (manifest.ocdbt, d/).
+POLICY_METADATA = ("_METADATA", "_sharding")
 
 
 def state_manager(run_dir: Path, max_to_keep: int = 2) -> ocp.CheckpointManager:
@@ -71,32 +59,49 @@ def save_policy(run_dir: Path, params) -> None:
     shutil.rmtree(old, ignore_errors=True)
 
 
-def load_policy_params(run_dir: Path):
+def load_policy_params(run_dir: Path, template):
+    """The parameters in ``run_dir/policy``, checked against ``template`` (the shapes the config's
+    architecture has, e.g. ``jax.eval_shape(policy.init, key)``).
+
+    Raises ValueError naming the damaged file (empty or truncated metadata, an unreadable array)
+    or the parameters whose shape or dtype differ from what config.json describes.
+    """
     path = Path(run_dir).absolute() / POLICY_DIR
     if not path.is_dir():
         raise ValueError(f"{run_dir} holds no trained policy (no {POLICY_DIR}/ folder)")
-    return ocp.StandardCheckpointer().restore(path)
+    for name in POLICY_METADATA:
+        _check_json(path / name)
+    try:
+        params = ocp.StandardCheckpointer().restore(path)
+    except Exception as error:  # orbax and TensorStore raise many types, each with pages of spec
+        reason = str(error).split(" [tensorstore_spec=")[0].strip()
+        raise ValueError(f"{path} is damaged: {reason[:600]}") from None
+    mismatches = _mismatches(params, template)
+    if mismatches:
+        raise ValueError(f"{path} does not match {Path(run_dir) / CONFIG_FILE} (was one of them edited?): "
+                         + "; ".join(mismatches[:5]) + (f"; and {len(mismatches) - 5} more" if len(mismatches) > 5 else ""))
+    return params
 
 
-def save_config(run_dir: Path, config: TrainConfig) -> None:
-    write_text_atomic(Path(run_dir) / CONFIG_FILE, config.to_json())
-
-
-def load_config(run_dir: Path) -> TrainConfig:
-    path = Path(run_dir) / CONFIG_FILE
+def _check_json(path: Path) -> None:
     if not path.is_file():
-        raise ValueError(f"{run_dir} is not a TransMPC run folder (no {CONFIG_FILE})")
-    return TrainConfig.from_json(path.read_text())
+        raise ValueError(f"{path.parent} is damaged: {path.name} is missing")
+    text = path.read_text(errors="replace")
+    try:
+        json.loads(text)
+    except json.JSONDecodeError as error:
+        state = "empty" if not text.strip() else f"not valid JSON ({error}; truncated?)"
+        raise ValueError(f"{path} is damaged: {state}") from None
 
 
-def append_log(run_dir: Path, record: dict) -> None:
-    with (Path(run_dir) / LOG_FILE).open("a") as fh:
-        fh.write(json.dumps(record) + "\n")
-
-
-def truncate_log(run_dir: Path, step: int) -> None:
-    """Drop log lines written after ``step`` (a resumed run rewrites them)."""
-    path = Path(run_dir) / LOG_FILE
-    if path.is_file():
-        kept = [line for line in path.read_text().splitlines() if line and json.loads(line)["step"] <= step]
-        write_text_atomic(path, "".join(line + "\n" for line in kept))
+def _mismatches(params, template) -> list[str]:
+    """Differences between saved parameters and the architecture's, one line each."""
+    flat = lambda tree: {jax.tree_util.keystr(k): v for k, v in jax.tree_util.tree_flatten_with_path(tree)[0]}
+    saved, expected = flat(params), flat(template)
+    lines = [f"{key} is missing from policy/" for key in sorted(expected.keys() - saved.keys())]
+    lines += [f"{key} is in policy/ but not in the architecture" for key in sorted(saved.keys() - expected.keys())]
+    for key in sorted(saved.keys() & expected.keys()):
+        a, b = saved[key], expected[key]
+        if tuple(a.shape) != tuple(b.shape) or a.dtype != b.dtype:
+            lines.append(f"{key} is {a.dtype}{list(a.shape)} in policy/ but {b.dtype}{list(b.shape)} for config.json")
+    return lines

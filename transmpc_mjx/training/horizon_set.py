@@ -9,9 +9,12 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from transmpc_mjx.training.config import TrainConfig
-from transmpc_mjx.training.run import TrainResult, train
+
+if TYPE_CHECKING:
+    from transmpc_mjx.training.run import TrainResult
 
 MANIFEST = "horizon_set.json"
 
@@ -34,6 +37,8 @@ def train_horizon_set(config: TrainConfig, horizons, run_dir: str | Path, make_c
     ``make_callback(horizon, member_config)``, if given, returns the progress callback of that
     member's run; ``train_kwargs`` go to :func:`train` (resume, time_limit, ...).
     """
+    from transmpc_mjx.training.run import train  # jax; the layout helpers here need none
+
     horizons = sorted({int(n) for n in horizons})
     if not horizons:
         raise ValueError("a horizon set needs at least one horizon")

@@ -11,7 +11,7 @@ import numpy as np
 
 from transmpc_mjx.plants import get_plant
 from transmpc_mjx.policies import Policy, count_parameters, make_policy
-from transmpc_mjx.training import checkpoint
+from transmpc_mjx.training import checkpoint, run_folder
 from transmpc_mjx.training.config import TrainConfig
 from transmpc_mjx.training.loop import Trainer, TrainState
 
@@ -34,65 +34,66 @@ def build(config: TrainConfig) -> tuple[Policy, Trainer]:
 
 def train(config: TrainConfig, run_dir: str | Path | None = None, resume: bool = False,
           callback: Callable[[dict], None] | None = None, stop_after: int | None = None,
-          time_limit: float | None = None) -> TrainResult:
+          time_limit: float | None = None, overwrite: bool = False) -> TrainResult:
     """Train a policy; checkpoint into ``run_dir`` every ``config.checkpoint_every`` iterations.
 
     Args:
       config: the run's configuration.
       run_dir: folder for config, checkpoints, policy and log (None: nothing is written).
-      resume: continue from the last checkpoint in ``run_dir`` (its config must equal ``config``).
-      callback: called with each chunk's metrics (the CLI draws its progress bar from it).
+      resume: continue from the last checkpoint in ``run_dir`` (its config must equal ``config``;
+        a run killed before its first checkpoint starts again from iteration 0).
+      callback: called with each chunk's metrics (the CLI draws its progress bar from it); the
+        first chunk's record also says how long everything before it took (``compile_seconds``:
+        building, the initial evaluation and compiling the chunk).
       stop_after: stop after this many iterations in total (simulates an interrupted run).
       time_limit: stop after the first chunk that ends past this many seconds; the state is
         checkpointed (``--resume`` continues it) and the policy written, and the log's last line
         says ``stopped_early`` (the learning-rate schedule was not finished).
+      overwrite: delete the run ``run_dir`` holds and start over.
     Returns:
       the policy, its final parameters, per-chunk metrics and the final training state.
     """
+    started = time.perf_counter()
+    plan = None if run_dir is None else run_folder.plan_run(run_dir, config, resume, overwrite)
     policy, trainer = build(config)
     state = trainer.init(jax.random.PRNGKey(config.seed))
     manager = None
     if run_dir is not None:
         run_dir = Path(run_dir)
+        if plan.clear:
+            run_folder.clear_run(run_dir)
         run_dir.mkdir(parents=True, exist_ok=True)
-        if resume:
-            if not (run_dir / checkpoint.CONFIG_FILE).is_file():
-                raise ValueError(f"cannot resume {run_dir}: it holds no run (no {checkpoint.CONFIG_FILE})")
-            saved = checkpoint.load_config(run_dir)
-            if saved != config:
-                raise ValueError(f"cannot resume {run_dir}: its config differs from the requested one "
-                                 f"(saved {saved.to_json()})")
-        elif (run_dir / checkpoint.STATE_DIR).exists():
-            raise ValueError(f"{run_dir} already holds a run: pass resume=True (--resume) or choose another folder")
-        checkpoint.save_config(run_dir, config)
+        run_folder.save_config(run_dir, config)
         manager = checkpoint.state_manager(run_dir)
-        if resume:
-            restored = checkpoint.restore_train_state(manager, state)
-            if restored is None:
-                raise ValueError(f"cannot resume {run_dir}: it holds no checkpoint yet")
-            state = restored
-            checkpoint.truncate_log(run_dir, int(state.step))
+        if plan.restore:
+            state = checkpoint.restore_train_state(manager, state)
+            run_folder.truncate_log(run_dir, int(state.step))
     metrics: list[dict] = []
     out_of_time = False
     if int(state.step) == 0:
         initial = {"step": 0, **{k: float(v) for k, v in jax.device_get(jax.jit(trainer.evaluate)(state.params)).items()}}
         metrics.append(initial)
         if run_dir is not None:
-            checkpoint.append_log(run_dir, initial)
+            run_folder.append_log(run_dir, initial)
     total = config.steps if stop_after is None else min(stop_after, config.steps)
     run_started = time.perf_counter()
+    if int(state.step) < total:  # compiled apart, so that chunk times (and the CLI's ETA) exclude it
+        trainer.run_chunk.lower(state).compile()
+    compile_seconds = time.perf_counter() - started
     while int(state.step) < total:
-        started = time.perf_counter()
+        chunk_started = time.perf_counter()
         state, summary = trainer.run_chunk(state)
         record = {k: float(v) for k, v in jax.device_get(summary).items()}
-        record.update(step=int(state.step), seconds=time.perf_counter() - started,
+        record.update(step=int(state.step), seconds=time.perf_counter() - chunk_started,
                       parameters=count_parameters(state.params))
+        if compile_seconds is not None:  # the first chunk of this process
+            record["compile_seconds"], compile_seconds = compile_seconds, None
         metrics.append(record)
         out_of_time = time_limit is not None and time.perf_counter() - run_started > time_limit
         if out_of_time and record["step"] < config.steps:
             record["stopped_early"] = True
         if run_dir is not None:
-            checkpoint.append_log(run_dir, record)
+            run_folder.append_log(run_dir, record)
             if record["step"] % config.checkpoint_every == 0 or record["step"] == config.steps or out_of_time:
                 checkpoint.save_train_state(manager, record["step"], state)
         if callback is not None:
