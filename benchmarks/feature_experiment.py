@@ -4,7 +4,7 @@
   (1 unit ~ 2 m lateral), so the 1-3 cm errors of closed-loop tracking are ~1% of an input unit;
   this adds three saturating channels per reference token (tanh of lateral error / 0.2 m,
   heading error / 0.05 rad, speed error / 0.2 m/s).
-- ``heading``: SPEC's stage cost weighs x and y position errors differently (0.2 against 0.3),
+- ``heading``: the vehicle's stage cost weighs x and y position errors differently (0.2 against 0.3),
   so it is not invariant to rotating the world, and the optimal action depends on the world
   heading, which the vehicle-frame features hide; this adds cos 2phi and sin 2phi (the weights'
   anisotropy has period pi) to the state token.

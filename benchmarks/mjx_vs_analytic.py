@@ -2,7 +2,7 @@
 
 For several seeds, a smooth random input sequence (ax, delta) is applied open loop from a state at
 5 m/s to three models: the MJX plant (10 implicitfast sub-steps of 0.01 s), Ge's discrete model
-(SPEC §1) and the continuous-time single-track model with the same tyre law integrated by RK4 at
+(docs/problem.md#vehicle) and the continuous-time single-track model with the same tyre law integrated by RK4 at
 1 ms ("ode"). MJX - ode measures MuJoCo's integration of the documented law; MJX - Ge adds Ge's
 discretisation and the dropped vy*w term. Runs on CPU in about a minute (mostly compilation) and
 unchanged on GPU:

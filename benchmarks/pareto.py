@@ -84,7 +84,7 @@ def main() -> None:
     p.add_argument("runs", nargs="+", type=Path, help="run folders of learned controllers")
     p.add_argument("--horizon", type=int, default=20)
     p.add_argument("--paths", nargs="+", default=["sine", "dlc"])
-    p.add_argument("--steps", type=int, default=170, help="closed-loop steps (SPEC: 170)")
+    p.add_argument("--steps", type=int, default=170, help="closed-loop steps (default: 170, docs/problem.md#metrics)")
     p.add_argument("--repeats", type=int, default=300, help="timed calls per learned controller")
     p.add_argument("--ipopt-calls", type=int, default=60, help="timed IPOPT calls (closed loop on sine)")
     p.add_argument("--png", type=Path, help="write the plot here (e.g. docs/img/pareto.png)")

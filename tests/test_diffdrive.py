@@ -1,4 +1,4 @@
-"""The differential-drive robot (SPEC §5): kinematics, collision term, obstacle scenarios, training."""
+"""The differential-drive robot: kinematics, collision term, obstacle scenarios, training."""
 import casadi as ca
 import jax
 import jax.numpy as jnp

@@ -1,4 +1,4 @@
-"""diffdrive-smooth (SPEC §5's smooth variant), the obstacle study on it, and `python -m eval obstacles`."""
+"""diffdrive-smooth (the smooth variant), the obstacle study on it, and `python -m eval obstacles`."""
 import importlib.util
 import json
 from pathlib import Path

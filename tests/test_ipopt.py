@@ -28,7 +28,7 @@ def problems(plant):
     return accuracy_set(plant, n_states=5, seed=3, n_max=N)
 
 
-REFERENCE_SPEED = {"vehicle": 5.0, "diffdrive": 0.4}  # SPEC §3 and §5
+REFERENCE_SPEED = {"vehicle": 5.0, "diffdrive": 0.4}  # docs/problem.md#paths and #differential-drive-robot
 
 
 @functools.cache

@@ -1,4 +1,4 @@
-"""The MJCF robots load offline and carry SPEC §1 / §5 numbers; the contact twins run."""
+"""The MJCF robots load offline and carry the numbers of docs/problem.md; the contact twins run."""
 from __future__ import annotations
 
 import os

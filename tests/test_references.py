@@ -1,4 +1,4 @@
-"""Reference paths (SPEC §3): benchmark paths, CSV validation, the training family."""
+"""Reference paths (docs/problem.md#paths): benchmark paths, CSV validation, the training family."""
 import jax
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""The analytic vehicle (SPEC §1-2) and the N-step cost."""
+"""The analytic vehicle and the N-step cost."""
 import jax
 import jax.numpy as jnp
 import numpy as np

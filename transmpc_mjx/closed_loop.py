@@ -1,4 +1,4 @@
-"""Closed-loop simulation on a reference path and the tracking metrics of SPEC §4."""
+"""Closed-loop simulation on a reference path and the tracking metrics (docs/problem.md#metrics)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -108,7 +108,7 @@ def distance_to_curve(points: np.ndarray, curve: np.ndarray) -> np.ndarray:
 
 
 def tracking_metrics(plant: Plant, trajectory: Trajectory, curve: np.ndarray) -> dict:
-    """SPEC §4 metrics over x_1..x_n against r_1..r_n: dy, dist, J, C, and diagnostics."""
+    """The closed-loop metrics over x_1..x_n against r_1..r_n: dy, dist, J, C, and diagnostics."""
     from transmpc_mjx.ops import JAX_OPS
 
     xs, us, refs = trajectory.states[1:], trajectory.actions, trajectory.reference[1:]

@@ -1,4 +1,4 @@
-"""The N-step MPC cost V(x_0, R, N) of SPEC §2, with padding to N_max for variable horizons."""
+"""The N-step MPC cost V(x_0, R, N) (docs/problem.md#cost-and-horizon), with padding to N_max for variable horizons."""
 from __future__ import annotations
 
 import jax

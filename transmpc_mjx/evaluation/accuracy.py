@@ -1,4 +1,4 @@
-"""Open-loop accuracy (SPEC §4): a learned controller's action sequences against IPOPT's optima.
+"""Open-loop accuracy (docs/problem.md#metrics): a learned controller's action sequences against IPOPT's optima.
 
 IPOPT optima are expensive (several tight solves per state and horizon) and depend only on the
 problem, so they are cached on disk under a key that hashes everything defining the problem:
@@ -42,7 +42,7 @@ _STATE_SETS = {"vehicle": _vehicle_set}
 def accuracy_set(plant: Plant, n_states: int = 200, seed: int = 0, n_max: int = 20):
     """The open-loop test states (n, n_x) and their reference rows r(t0 + (i+1) T), (n, n_max, n_ref).
 
-    For the vehicle exactly SPEC §4: ``default_rng(seed)``, vectors of ``n_states`` drawn in the
+    For the vehicle exactly the set of docs/problem.md#metrics: ``default_rng(seed)``, vectors of ``n_states`` drawn in the
     order t0, dpx, dpy, dphi, vx, vy, w.
     """
     if plant.name not in _STATE_SETS:

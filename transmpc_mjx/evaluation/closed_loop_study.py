@@ -1,4 +1,4 @@
-"""Closed-loop study (SPEC §4, the paper's Tables II/III): controllers x paths x horizons.
+"""Closed-loop study (docs/problem.md#metrics, the paper's Tables II/III): controllers x paths x horizons.
 
 Learned controllers run as one compiled scan on JAX plants; IPOPT, and every controller on a
 host-side physics ``step_fn`` (contact twins), run step by step. IPOPT runs non-strict here, so a

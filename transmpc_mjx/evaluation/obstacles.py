@@ -225,7 +225,7 @@ def clearances(points: np.ndarray, obstacles: np.ndarray) -> np.ndarray:
 
 
 def obstacle_metrics(plant: Plant, scenario: Scenario, trajectory: Trajectory) -> dict:
-    """Safety and tracking of one run over x_1 .. x_n (SPEC §5 metrics plus diagnostics)."""
+    """Safety and tracking of one run over x_1 .. x_n (the metrics of docs/problem.md#differential-drive-robot, and diagnostics)."""
     xs, us, refs = trajectory.states[1:], trajectory.actions, trajectory.reference[1:]
     l_c = clearances(xs[:, :2], scenario.obstacles)
     collision = l_c + R_SAFE < 0
@@ -396,7 +396,7 @@ COLUMNS = [("N", "horizon", "d"), ("collision runs", "collision_runs", "d"), ("c
 
 
 def obstacle_markdown(result: dict, command: str | None = None) -> str:
-    """The study as Markdown: one row per controller (SPEC §5 metrics) and the figures."""
+    """The study as Markdown: one row per controller (the robot's metrics) and the figures."""
     lines = [f"## Obstacle avoidance ({result['plant']} simulated on its {result['simulated_on']} model, "
              f"{len(result['scenarios'])} scenarios, {result['n_steps']} steps, seed {result['seed']})", ""]
     if command:

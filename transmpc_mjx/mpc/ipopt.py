@@ -2,7 +2,7 @@
 
 The NLP is built from the plant's own ``dynamics`` and ``stage_cost`` evaluated with
 :func:`transmpc_mjx.ops.casadi_ops`, so IPOPT solves exactly the problem the policy is trained on
-(SPEC §2): multiple shooting over w = [u_0, x_1, u_1, x_2, ..., u_{N-1}, x_N], the input box as
+(docs/problem.md#cost-and-horizon): multiple shooting over w = [u_0, x_1, u_1, x_2, ..., u_{N-1}, x_N], the input box as
 variable bounds, x_{i+1} = f(x_i, u_i) as equality constraints, and
 V = sum_i l(x_{i+1}, r_{t+i+1}, u_i). One solver per horizon is built on first use and cached.
 """
@@ -75,7 +75,7 @@ def symbolic_model(plant: Plant):
 
 
 def horizon_cost(plant: Plant, horizon: int):
-    """CasADi function ``V(x0, U (N, n_u), R (N, n_ref))`` of SPEC §2 (single shooting, for checks)."""
+    """CasADi function ``V(x0, U (N, n_u), R (N, n_ref))`` (single shooting, for checks)."""
     import casadi as ca
 
     f, l = symbolic_model(plant)

@@ -80,7 +80,7 @@ def _register_builtin() -> None:
 
     register_plant("vehicle", "analytic", vehicle.make_vehicle)
     register_plant("vehicle", "mjx", mjx_factory("vehicle"))
-    for variant in diffdrive.VARIANTS:  # "diffdrive" (SPEC's hinge) and "diffdrive-smooth"
+    for variant in diffdrive.VARIANTS:  # "diffdrive" (the hinge) and "diffdrive-smooth"
         register_plant(variant, "analytic", lambda variant=variant: diffdrive.make_diffdrive(variant))
         register_plant(variant, "mjx", mjx_factory("diffdrive", variant=variant))
 

@@ -56,7 +56,7 @@ class Plant:
         action ``u`` and one reference token ``r``.
       u_low, u_high: the input box.
       stage_cost: ``(x_next, r, u, ops) -> scalar``; each action is charged with the state it
-        produces (SPEC §2).
+        produces (docs/problem.md#cost-and-horizon).
       features: ``(x, R) -> (state_features, reference_features)`` in JAX; what the policy sees.
       reference_from_path: ``(path: Path, n_rows) -> (n_rows, n_ref)`` numpy reference table.
       sample_training_reference: ``(key, length) -> (length, n_ref)`` JAX, the training family.

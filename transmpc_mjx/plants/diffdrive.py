@@ -1,4 +1,4 @@
-"""The differential-drive robot of SPEC §5 (paper Sec. VI): path tracking with one static obstacle.
+"""The differential-drive robot (docs/problem.md#differential-drive-robot; paper Sec. VI): path tracking with one static obstacle.
 
 Policy state ``x = [px, py, phi, v, w, ox-px, oy-py, r_obs]``: the robot, the obstacle centre
 relative to it, and the obstacle radius. The obstacle is static in the world and part of the
@@ -7,9 +7,9 @@ rollout tells the policy (and IPOPT) where the obstacle will be relative to the 
 horizon, with no change to the training loop. A task without an obstacle places it
 ``NO_OBSTACLE`` m away, where the penalty is exactly zero.
 
-The radius is the 8th, static component (SPEC lists 7): obstacle sizes vary in training and
+The radius is the 8th, static component (the paper's state has 7): obstacle sizes vary in training and
 evaluation, and the cost and the policy must know the size at hand. The dynamics carry it
-unchanged; with a single obstacle size it is a constant and SPEC's 7-dimensional state remains.
+unchanged; with a single obstacle size it is a constant and the paper's 7-dimensional state remains.
 
 The task is symmetric under reflection (``MIRROR``); a policy built with ``mirror=True`` uses it
 to commit to one side of an obstacle on the path instead of hedging between the two.
@@ -20,11 +20,11 @@ MJX twin can reuse them with ``dataclasses.replace``.
 
 Two registered variants (``VARIANTS``), the same model and task with different costs:
 
-* ``diffdrive``: SPEC §5's intrusion-only hinge ``w_c min(l_c, 0)^2``. Known limit: at 0.4 m/s an
+* ``diffdrive``: the intrusion-only hinge ``w_c min(l_c, 0)^2``. Known limit: at 0.4 m/s an
   N = 20 horizon looks 0.8 m ahead, less than the 0.7-1 m pass distance, and the hinge has no
   gradient outside the safety circle, so even IPOPT stops in front of an obstacle on the path (on
   20 seeded scenarios at N = 20: 3 collision runs, 1 return to the path).
-* ``diffdrive-smooth``: SPEC's "smooth variant": ``min(l_c, 0)`` becomes
+* ``diffdrive-smooth``: the smooth variant: ``min(l_c, 0)`` becomes
   ``0.5 (l_c - sqrt(l_c^2 + 4 beta^2))`` with beta = 0.3 m, which matches the hinge deep inside and
   decays as ``-beta^2 / l_c`` outside, so the obstacle is felt before the safety circle; the
   heading weight drops from 0.5 to 0.05 so that turning away from the path to pass is cheap. On
@@ -68,14 +68,14 @@ U_WEIGHTS = (1.0, 1.0)
 # intrusion D / (1 + w_c), about 1 cm for w_c = 100, a tenth of r_safe.
 COLLISION_WEIGHT = 100.0
 DISTANCE_EPS = 1e-6          # sqrt(d^2 + eps): finite gradient at zero distance (m^2)
-# SPEC §5's hinge ("diffdrive") and its smooth variant ("diffdrive-smooth", see the module
+# The hinge ("diffdrive") and its smooth variant ("diffdrive-smooth", see the module
 # docstring): the collision smoothing beta (m; 0 is the hinge) and the heading weight.
 VARIANTS = {"diffdrive": {"smoothing": 0.0, "heading_weight": STATE_WEIGHTS[2]},
             "diffdrive-smooth": {"smoothing": 0.3, "heading_weight": 0.05}}
 
 
 def dynamics(x, u, ops):
-    """x' = f(x, u): SPEC §5 kinematics; the obstacle moves by minus the robot's displacement."""
+    """x' = f(x, u): the kinematic model; the obstacle moves by minus the robot's displacement."""
     px, py, phi, v, w, ox, oy, r_obs = (x[i] for i in range(8))
     dx, dy = v * ops.cos(phi) / F, v * ops.sin(phi) / F
     return ops.stack([px + dx, py + dy, phi + w / F, v + u[0], w + u[1], ox - dx, oy - dy, r_obs])
@@ -95,7 +95,7 @@ def collision_cost(x, ops, smoothing: float = 0.0):
 
 
 def make_stage_cost(smoothing: float = 0.0, heading_weight: float = STATE_WEIGHTS[2]):
-    """l(x_{i+1}, r_{t+i+1}, u_i) = l_track + collision term (SPEC §5), for one variant."""
+    """l(x_{i+1}, r_{t+i+1}, u_i) = l_track + collision term, for one variant."""
     weights = (STATE_WEIGHTS[0], STATE_WEIGHTS[1], heading_weight, STATE_WEIGHTS[3])
 
     def stage_cost(x_next, r, u, ops):
@@ -105,7 +105,7 @@ def make_stage_cost(smoothing: float = 0.0, heading_weight: float = STATE_WEIGHT
     return stage_cost
 
 
-stage_cost = make_stage_cost()  # SPEC §5's hinge
+stage_cost = make_stage_cost()  # the hinge
 
 
 def _saturate(dx, dy, scale):
@@ -234,7 +234,7 @@ def sample_training_reference(key, length):
 
 
 def make_diffdrive(variant: str = "diffdrive") -> Plant:
-    """The analytic plant of ``variant`` ("diffdrive": SPEC's hinge, "diffdrive-smooth")."""
+    """The analytic plant of ``variant`` ("diffdrive": the hinge, "diffdrive-smooth")."""
     if variant not in VARIANTS:
         raise ValueError(f"unknown diffdrive variant {variant!r}; choose from {sorted(VARIANTS)}")
     options = VARIANTS[variant]

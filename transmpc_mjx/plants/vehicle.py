@@ -1,4 +1,4 @@
-"""The analytic vehicle of SPEC §1-2: Ge et al.'s discrete dynamic bicycle and its tracking cost.
+"""The analytic vehicle (docs/problem.md#vehicle): Ge et al.'s discrete dynamic bicycle and its tracking cost.
 
 ``dynamics`` and ``stage_cost`` are the single source of the model: JAX evaluates them for
 training, CasADi for IPOPT. The policy sees the reference in the vehicle's own frame (position
@@ -26,7 +26,7 @@ STATE_LIMITS, REFERENCE_LIMITS = (1e5, 1e5, 1e4, 100.0, 100.0, 100.0), (1e5, 1e5
 
 
 def dynamics(x, u, ops):
-    """x' = f(x, u): the discrete bicycle model with linear tyres (SPEC §1)."""
+    """x' = f(x, u): the discrete bicycle model with linear tyres."""
     px, py, phi, vx, vy, w = (x[i] for i in range(6))
     ax, delta = u[0], u[1]
     c, s = ops.cos(phi), ops.sin(phi)
@@ -39,7 +39,7 @@ def dynamics(x, u, ops):
 
 
 def stage_cost(x_next, r, u, ops):
-    """l(x_{i+1}, r_{t+i+1}, u_i) of SPEC §2 (``ops`` unused: the cost is polynomial)."""
+    """l(x_{i+1}, r_{t+i+1}, u_i) (``ops`` unused: the cost is polynomial)."""
     del ops
     tracking = sum(wt * (x_next[i] - r[i]) ** 2 for i, wt in enumerate(STATE_WEIGHTS))
     return (tracking + VY_WEIGHT * x_next[4] ** 2 + W_WEIGHT * x_next[5] ** 2
@@ -61,7 +61,7 @@ def features(x, reference):
 
 
 def initial_state(r0) -> np.ndarray:
-    """Start exactly on the reference (SPEC §4): [rx, ry, rphi, rv, 0, 0]."""
+    """Start exactly on the reference (the closed-loop metrics'): [rx, ry, rphi, rv, 0, 0]."""
     return np.array([r0[0], r0[1], r0[2], r0[3], 0.0, 0.0])
 
 
@@ -77,7 +77,7 @@ def sample_initial_state(key, table, spread: float = 1.0):
 
 
 def check_state(x):
-    """True while the state is finite and inside the model's validity (vx >= 0, SPEC §1)."""
+    """True while the state is finite and inside the model's validity (vx >= 0)."""
     return jnp.all(jnp.isfinite(x)) & (x[3] >= 0.0)
 
 
