@@ -1,12 +1,14 @@
 """transmpc-eval (python -m eval in a checkout): judge learned explicit MPC controllers against IPOPT.
 
 Sub-commands:
-  accuracy     open-loop relative error and cost gap against IPOPT's optima (SPEC §4)
+  accuracy     open-loop relative error and cost gap against IPOPT's optima
   closed-loop  dy, dist, J, C on sine / dlc / CSV paths for a list of horizons (Tables II/III)
   timing       time per control sequence, policy vs IPOPT, and policy batch throughput (Fig. 7)
   all          the three studies and a report folder (report.md, JSON, CSV, PNG)
-  obstacles    differential-drive obstacle avoidance against IPOPT (SPEC §5, Fig. 9)
+  obstacles    differential-drive obstacle avoidance against IPOPT (Fig. 9)
   export       serialized StableHLO artifacts of trained policies (jax.export), checked against the controller
+
+Definitions of every metric and scenario: docs/problem.md.
 
 The library does the work (transmpc_mjx.evaluation); this file parses and picks controllers.
 """
@@ -173,7 +175,7 @@ def run_all(args, out: Path) -> str:
 
 # ------------------------------------------------------------------------------------- arguments
 def _accuracy_arguments(p):
-    p.add_argument("--states", type=positive_int, default=200, help="size of the SPEC §4 state set")
+    p.add_argument("--states", type=positive_int, default=200, help="size of the accuracy state set (default: %(default)s, docs/problem.md#metrics)")
     p.add_argument("--seed", type=int, default=0, help="seed of the state set")
     p.add_argument("--starts", type=positive_int, default=4, help="IPOPT initial guesses per problem (best kept)")
     p.add_argument("--cache", type=Path, default=Path(".cache/ipopt"), help="folder of cached IPOPT optima")
@@ -185,8 +187,8 @@ def _closed_loop_arguments(p):
     p.add_argument("--paths", nargs="+", default=["sine", "dlc"],
                    help=catalog.paths_help() + " (default: %(default)s)")
     p.add_argument("--horizons", dest="horizons", type=positive_int, nargs="+", default=[5, 10, 15, 20],
-                   help="closed-loop horizons N")
-    p.add_argument("--steps", type=positive_int, default=170, help="closed-loop steps (SPEC: 170)")
+                   help="closed-loop horizons N (default: %(default)s)")
+    p.add_argument("--steps", type=positive_int, default=170, help="closed-loop steps (default: %(default)s, docs/problem.md#metrics)")
 
 
 def _timing_arguments(p):
@@ -201,7 +203,7 @@ def _sweep_argument(p, flag="--horizons"):
                    help="horizons N of the accuracy and timing studies (default 1..N_max)")
 
 
-# ------------------------------------------------------------------------------ obstacles (SPEC §5)
+# ------------------------------------------------------------------------------------- obstacles
 def run_obstacles(args, out: Path) -> str:
     from transmpc_mjx.evaluation import obstacles as study
     from transmpc_mjx.mpc import IpoptMPC, IpoptOptions
@@ -283,7 +285,7 @@ SUBCOMMANDS: dict[str, Subcommand] = {
                       lambda p: (_sweep_argument(p, "--sweep-horizons"), _accuracy_arguments(p),
                                  _closed_loop_arguments(p), _timing_arguments(p)), run_all),
     "export": Subcommand("serialized StableHLO artifacts of trained policies", _export_arguments, run_export),
-    "obstacles": Subcommand("differential-drive obstacle avoidance against IPOPT (SPEC §5, Fig. 9)",
+    "obstacles": Subcommand("differential-drive obstacle avoidance against IPOPT (Fig. 9)",
                             _obstacles_arguments, run_obstacles),
 }
 
