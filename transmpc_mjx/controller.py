@@ -118,8 +118,18 @@ class HorizonSet:
 LEARNED = (Controller, HorizonSet)
 
 
-def load_controller(path: str | Path) -> Controller | HorizonSet:
-    """The controller trained in run folder ``path`` (``checkpoints/<plant>-<policy>-<preset>``)."""
+def load_controller(path: str | Path, backend: str = "jax") -> Controller | HorizonSet:
+    """The controller trained in run folder ``path`` (``checkpoints/<plant>-<policy>-<preset>``).
+
+    ``backend="onnxruntime"``: the same controller run by ONNX Runtime, from a run folder or an
+    ONNX export (``transmpc_mjx.deploy.runtime``).
+    """
+    if backend == "onnxruntime":
+        from transmpc_mjx.deploy.runtime import load_onnx_controller
+
+        return load_onnx_controller(path)
+    if backend != "jax":
+        raise ValueError(f"backend must be 'jax' or 'onnxruntime', got {backend!r}")
     from transmpc_mjx.training import checkpoint, horizon_set, run_folder
 
     path = Path(path)

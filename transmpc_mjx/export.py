@@ -137,10 +137,10 @@ def sample_problems(plant, n_max: int, horizons, count: int = 16, seed: int = 0)
         k_ref, k_state = jax.random.split(key)
         table = plant.sample_training_reference(k_ref, n_max + 1)
         return plant.sample_initial_state(k_state, table), table[1:]
-    problems = {}
+    problems, draw = {}, jax.jit(jax.vmap(one))  # one compilation for every horizon
     for horizon in horizons:
         keys = jax.random.split(jax.random.fold_in(jax.random.PRNGKey(seed), horizon), count)
-        states, references = jax.jit(jax.vmap(one))(keys)
+        states, references = draw(keys)
         problems[int(horizon)] = (np.asarray(states, float), np.asarray(references, float)[:, :horizon])
     return problems
 

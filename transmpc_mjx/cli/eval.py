@@ -6,7 +6,7 @@ Sub-commands:
   timing       time per control sequence, policy vs IPOPT, and policy batch throughput (Fig. 7)
   all          the three studies and a report folder (report.md, JSON, CSV, PNG)
   obstacles    differential-drive obstacle avoidance against IPOPT (Fig. 9)
-  export       serialized StableHLO artifacts of trained policies (jax.export), checked against the controller
+  export       deployable artifacts of trained policies (StableHLO or ONNX), checked against the controller
 
 Definitions of every metric and scenario: docs/problem.md.
 
@@ -29,6 +29,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 IPOPT = "ipopt"
+BACKENDS = ("jax", "onnxruntime")
 CONTACT_SUFFIX = "-contact"
 MJX_SUFFIX = "-mjx"
 
@@ -54,8 +55,9 @@ positive_int = int_at_least(1)
 
 
 # ------------------------------------------------------------------------- controllers and plant
-def load_learned(specs) -> dict:
-    """Learned controllers by name from run folders (``ipopt`` entries are skipped)."""
+def load_learned(specs, backend: str = "jax") -> dict:
+    """Learned controllers by name from run folders (``ipopt`` entries are skipped), run by
+    ``backend`` ("jax" or "onnxruntime")."""
     from transmpc_mjx import load_controller
 
     controllers = {}
@@ -64,7 +66,7 @@ def load_learned(specs) -> dict:
             continue
         if not Path(spec).is_dir():
             raise ValueError(f"unknown controller {spec!r}: not a checkpoint folder and not {IPOPT!r}")
-        controller = load_controller(spec)
+        controller = load_controller(spec, backend=backend)
         if controller.name in controllers:
             raise ValueError(f"two checkpoints are both named {controller.name!r}: rename one run folder")
         controllers[controller.name] = controller
@@ -142,7 +144,7 @@ def run_closed_loop(args, out: Path) -> str:
     from transmpc_mjx.evaluation.report import write_closed_loop
     from transmpc_mjx.mpc import IpoptMPC
 
-    learned = load_learned(args.checkpoint)
+    learned = load_learned(args.checkpoint, args.backend)
     plant, step_fn, model = resolve_plant(args.plant, learned, contact_ok=True)
     controllers = dict(learned)
     if args.ipopt or IPOPT in args.checkpoint:
@@ -157,7 +159,12 @@ def run_timing(args, out: Path) -> str:
     from transmpc_mjx.evaluation.report import write_timing
     from transmpc_mjx.evaluation.timing import run_timing as study
 
-    learned = _learned_or_fail(args)
+    learned = {}
+    for backend in args.backends:  # each checkpoint once per backend, in the same run as IPOPT
+        suffix = "" if backend == "jax" else f" [{backend}]"
+        learned.update({name + suffix: c for name, c in load_learned(args.checkpoint, backend).items()})
+    if not learned:
+        raise ValueError(f"{args.command} needs at least one --checkpoint run folder")
     plant, _, _ = resolve_plant(args.plant, learned)
     result = study(plant, learned, _sweep(args, learned), n_calls=args.calls, n_warmup=args.warmup,
                    batch_sizes=args.batch_sizes)
@@ -189,6 +196,8 @@ def _closed_loop_arguments(p):
     p.add_argument("--horizons", dest="horizons", type=positive_int, nargs="+", default=[5, 10, 15, 20],
                    help="closed-loop horizons N (default: %(default)s)")
     p.add_argument("--steps", type=positive_int, default=170, help="closed-loop steps (default: %(default)s, docs/problem.md#metrics)")
+    p.add_argument("--backend", choices=BACKENDS, default="jax",
+                   help="run the learned controllers with JAX or ONNX Runtime (exported in memory)")
 
 
 def _timing_arguments(p):
@@ -196,6 +205,8 @@ def _timing_arguments(p):
     p.add_argument("--warmup", type=int_at_least(0), default=10, help="calls per N left out of the median")
     p.add_argument("--batch-sizes", type=positive_int, nargs="+", default=[1, 64, 1024],
                    help="batch sizes of the throughput measurement")
+    p.add_argument("--backends", choices=BACKENDS, nargs="+", default=["jax"],
+                   help="time each checkpoint under these backends (e.g. jax onnxruntime)")
 
 
 def _sweep_argument(p, flag="--horizons"):
@@ -261,6 +272,13 @@ def run_export(args, out: Path) -> str:
         raise ValueError("export needs at least one --checkpoint run folder")
     sections = []
     for run in args.checkpoint:
+        if args.format == "onnx":
+            from transmpc_mjx.deploy.onnx_export import export_onnx_run
+
+            target = out / Path(run).name if len(args.checkpoint) > 1 else out
+            sections.append(export_onnx_run(run, target, per_horizon=args.per_horizon, attention=args.attention,
+                                            latency=not args.no_latency))
+            continue
         if (Path(run) / MANIFEST).is_file():
             raise ValueError(f"{run}: a horizon set exports member by member (give its N<n> folders)")
         target = out / Path(run).name if len(args.checkpoint) > 1 else out
@@ -270,6 +288,11 @@ def run_export(args, out: Path) -> str:
 
 
 def _export_arguments(p):
+    p.add_argument("--format", choices=("stablehlo", "onnx"), default="stablehlo",
+                   help="stablehlo: jax.export artifacts; onnx: ONNX graphs for ONNX Runtime (README, Deploy)")
+    p.add_argument("--per-horizon", action="store_true", help="onnx: also one fixed-shape graph per N")
+    p.add_argument("--attention", choices=("fused", "plain"), default="fused",
+                   help="onnx: the Attention operator (opset 23) or MatMul/Softmax (older runtimes)")
     p.add_argument("--no-latency", action="store_true", help="skip the batch-1 latency of the artifacts")
     p.add_argument("--platforms", help="comma-separated backends, e.g. cpu,cuda (default: export.DEFAULT_PLATFORMS)")
 
@@ -284,7 +307,7 @@ SUBCOMMANDS: dict[str, Subcommand] = {
     "all": Subcommand("every study and a report folder",
                       lambda p: (_sweep_argument(p, "--sweep-horizons"), _accuracy_arguments(p),
                                  _closed_loop_arguments(p), _timing_arguments(p)), run_all),
-    "export": Subcommand("serialized StableHLO artifacts of trained policies", _export_arguments, run_export),
+    "export": Subcommand("deployable StableHLO or ONNX artifacts of trained policies", _export_arguments, run_export),
     "obstacles": Subcommand("differential-drive obstacle avoidance against IPOPT (Fig. 9)",
                             _obstacles_arguments, run_obstacles),
 }

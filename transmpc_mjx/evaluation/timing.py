@@ -4,8 +4,10 @@ For each horizon, IPOPT drives the vehicle along a benchmark path (so every solv
 from the previous one, as in deployment) and each call is timed; the learned controllers are then
 timed on exactly the same (state, reference) inputs, one call each (jit, batch 1, on the CPU even
 where JAX has an accelerator: IPOPT runs there). Both timings are of the user-facing call, input
-validation included. Medians drop the first ``n_warmup`` calls. Batch throughput is measured on
-JAX's default device, which the result names.
+validation included. Medians (and the 99th percentile of the wall time: a control loop feels
+the jitter) drop the first ``n_warmup`` calls. Controllers of other backends (ONNX Runtime,
+``load_controller(..., backend="onnxruntime")``) are timed the same way; batch throughput is
+measured for the JAX controllers only, on JAX's default device, which the result names.
 """
 from __future__ import annotations
 
@@ -19,7 +21,7 @@ import numpy as np
 from tqdm import tqdm
 
 from transmpc_mjx.closed_loop import simulate_controller
-from transmpc_mjx.controller import Controller, HorizonSet
+from transmpc_mjx.controller import LEARNED, Controller, HorizonSet
 from transmpc_mjx.evaluation.accuracy import batched_apply
 from transmpc_mjx.mpc import IpoptMPC, IpoptOptions
 from transmpc_mjx.plants.base import Plant
@@ -49,6 +51,18 @@ def timed_call(controller, state, reference):
     return actions, (time.perf_counter() - wall, time.process_time() - cpu)
 
 
+def stats(times) -> dict:
+    """``{"wall", "cpu", "wall_p99"}`` seconds of a list of :func:`timed_call` times."""
+    wall, cpu = np.asarray(times, float).reshape(-1, 2).T
+    return {"wall": float(np.median(wall)), "cpu": float(np.median(cpu)), "wall_p99": float(np.percentile(wall, 99))}
+
+
+def call_times(controller, pairs, repeats: int, warmup: int = 5) -> dict:
+    """:func:`stats` of ``repeats`` calls cycling through the (state, reference) ``pairs``."""
+    calls = [pairs[i % len(pairs)] for i in range(warmup + repeats)]
+    return stats([timed_call(controller, x, r)[1] for x, r in calls][warmup:])
+
+
 class _Recorder:
     """Wraps a controller, timing each call and keeping its inputs."""
 
@@ -66,6 +80,8 @@ def on_cpu(controller):
     """The same controller (or horizon set) with its parameters on the host CPU."""
     if isinstance(controller, HorizonSet):
         return HorizonSet({n: on_cpu(m) for n, m in controller.members.items()}, controller.name)
+    if not isinstance(controller, Controller):  # another backend: it runs where it was built
+        return controller
     cpu = jax.devices("cpu")[0]
     return Controller(controller.policy, jax.device_put(controller.params, cpu), controller.name)
 
@@ -108,25 +124,21 @@ def run_timing(plant: Plant, controllers: dict, horizons, n_calls: int = 100, n_
     result = {"machine": f"{cpu_name()}, {os.cpu_count()} cores", "throughput_device": str(jax.devices()[0]),
               "horizons": horizons, "n_calls": n_calls, "n_warmup": n_warmup, "path": reference.name,
               "ipopt": {}, "controllers": {name: {} for name in controllers}, "ratio": {name: {} for name in controllers}}
-    def medians(times):
-        wall, cpu = np.asarray(times[n_warmup:]).T
-        return {"wall": float(np.median(wall)), "cpu": float(np.median(cpu))}
-
     cpu_controllers = {name: on_cpu(c) for name, c in controllers.items()}
     for horizon in tqdm(horizons, desc="timing", unit="N", disable=not progress):
         mpc.reset()
         recorder = _Recorder(mpc)
         simulate_controller(plant, recorder, table, horizon, n_steps)
-        ipopt = result["ipopt"][horizon] = medians(recorder.times)
+        ipopt = result["ipopt"][horizon] = stats(recorder.times[n_warmup:])
         with jax.default_device(jax.devices("cpu")[0]):
             for name, controller in cpu_controllers.items():
                 if controller.serves(horizon):
-                    policy = medians([timed_call(controller, x, r)[1] for x, r in recorder.inputs])
+                    policy = stats([timed_call(controller, x, r)[1] for x, r in recorder.inputs][n_warmup:])
                     result["controllers"][name][horizon] = policy
                     result["ratio"][name][horizon] = {k: ipopt[k] / policy[k] for k in policy}
     states = np.stack([x for x, _ in recorder.inputs])
     result["throughput"] = {
         name: throughput(controller, states, np.stack([table[k + 1: k + 1 + controller.n_max] for k in range(n_steps)]),
                          batch_sizes)
-        for name, controller in controllers.items()}
+        for name, controller in controllers.items() if isinstance(controller, LEARNED)}
     return result

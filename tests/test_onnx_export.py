@@ -1,0 +1,176 @@
+"""The ONNX export equals the in-process controller, refuses what it should, and drives the loop."""
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+
+from transmpc_mjx import Controller, get_plant, load_controller, make_policy
+from transmpc_mjx.deploy import transmpc_onnx
+from transmpc_mjx.deploy.onnx_export import export_onnx, export_onnx_run, graphs_of, max_differences
+from transmpc_mjx.export import sample_problems
+from transmpc_mjx.training import checkpoint, preset_config, run_folder
+
+BAD_INPUTS = [  # (state, reference): shapes, horizon out of range, NaN and inf, outside the input domain
+    (np.zeros(5), np.ones((3, 4))), (np.ones(6), np.ones((3, 5))), (np.ones(6), np.ones(4)),
+    (np.ones(6), np.ones((0, 4))), (np.ones(6), np.ones((9, 4))), (np.full(6, np.nan), np.ones((3, 4))),
+    (np.ones(6), np.full((3, 4), np.inf)), (np.array([1e12, 0, 0, 5, 0, 0]), np.ones((3, 4))),
+    (np.ones(6), np.full((3, 4), -1e12)),
+]
+
+
+def noisy(params):
+    """Parameters plus noise: no zero bias or unit scale can hide a wrong lowering."""
+    leaves, tree = jax.tree.flatten(params)
+    keys = jax.random.split(jax.random.PRNGKey(1), len(leaves))
+    return jax.tree.unflatten(tree, [x + 0.1 * jax.random.normal(k, x.shape) for x, k in zip(leaves, keys)])
+
+
+def perturbed_controller(policy_name: str, n_max: int = 8, **sizes) -> Controller:
+    policy = make_policy(policy_name, get_plant("vehicle"), n_max, **sizes)
+    return Controller(policy, noisy(policy.init(jax.random.PRNGKey(0))), name=policy_name)
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    """A run folder of the ``tiny`` preset holding noisy random parameters (no training needed:
+    the export is checked against the controller of the same parameters)."""
+    config = preset_config("tiny")
+    folder = tmp_path_factory.mktemp("runs") / "vehicle-transmpc-tiny"
+    folder.mkdir()
+    policy = make_policy(config.policy, get_plant(config.plant), config.n_max, **config.model)
+    run_folder.save_config(folder, config)
+    checkpoint.save_policy(folder, noisy(policy.init(jax.random.PRNGKey(0))))
+    return folder
+
+
+@pytest.fixture(scope="module")
+def exported(run_dir, tmp_path_factory):
+    """The run exported (any-N graph and per-N graphs) and its JAX controller."""
+    folder = tmp_path_factory.mktemp("onnx")
+    export_onnx(run_dir, folder, per_horizon=True)
+    return load_controller(run_dir), folder
+
+
+def test_any_n_graph_equals_controller_on_thousands_of_problems(exported):
+    controller, folder = exported
+    graph = transmpc_onnx.load(folder / "policy.onnx")
+    problems = sample_problems(controller.plant, controller.n_max, range(1, controller.n_max + 1), count=2000)
+    differences = max_differences(graph, controller, problems)
+    assert set(differences) == set(range(1, controller.n_max + 1))
+    assert max(differences.values()) < 1e-5, differences
+
+
+def test_fixed_shape_graphs_and_folder_loading(exported):
+    """A folder loads every graph; the per-N graphs (N + 1 tokens) serve their N and agree too."""
+    controller, folder = exported
+    ctrl = load_controller(folder, backend="onnxruntime")
+    assert ctrl.horizons == list(range(1, controller.n_max + 1))
+    assert all(ctrl.graphs[n].meta["fixed_shape"] for n in ctrl.horizons)
+    problems = sample_problems(controller.plant, controller.n_max, ctrl.horizons, count=200, seed=1)
+    assert max(max_differences(ctrl, controller, problems).values()) < 1e-5
+
+
+@pytest.mark.parametrize("name, sizes, attention", [
+    ("transmpc", {"d_embed": 16, "n_heads": 2, "d_ff": 16, "n_layers": 1}, "plain"),
+    ("mlp", {"d_embed": 16, "horizon": 5}, "fused"),
+    pytest.param("bigru", {"d_embed": 8, "d_ff": 8, "gru_layers": 1}, "fused", marks=pytest.mark.slow),
+])
+def test_other_architectures_and_attention_forms(name, sizes, attention):
+    controller = perturbed_controller(name, **sizes)
+    models = graphs_of(controller, attention=attention)
+    options = transmpc_onnx.session_options()
+    ctrl = transmpc_onnx.assemble([transmpc_onnx.Graph(model, meta, options) for _, model, meta in models])
+    assert ctrl.horizons == ([5] if name == "mlp" else list(range(1, 9)))
+    problems = sample_problems(controller.plant, 8, ctrl.horizons, count=50, seed=2)
+    assert max(max_differences(ctrl, controller, problems).values()) < 1e-5
+
+
+def test_sidecar_records_what_deployment_needs(exported):
+    controller, folder = exported
+    meta = json.loads((folder / "policy.onnx.json").read_text())
+    assert meta["n_max"] == controller.n_max and meta["horizons"] == list(range(1, controller.n_max + 1))
+    assert meta["input_names"] == ["ax", "delta"] and meta["units"]["delta"] == "rad"
+    assert meta["u_low"] == list(controller.plant.u_low) and meta["training_config"]["seed"] == 0
+    assert meta["inputs"] == {"state": [6], "reference": ["N", 4]}
+
+
+def test_bad_inputs_get_the_controllers_messages(exported):
+    """Library (controller.check_inputs) and standalone loader alike raise what load_controller does."""
+    controller, folder = exported
+    for ctrl in (load_controller(folder / "policy.onnx", backend="onnxruntime"),
+                 transmpc_onnx.load(folder / "policy.onnx")):
+        for state, reference in BAD_INPUTS:
+            with pytest.raises(ValueError) as expected:
+                controller(state, reference)
+            with pytest.raises(ValueError) as got:
+                ctrl(state, reference)
+            assert str(got.value) == str(expected.value)
+
+
+def test_corrupted_or_mismatched_artifacts_are_refused(exported, tmp_path):
+    _, folder = exported
+    for name in ("policy.onnx", "policy.onnx.json"):
+        shutil.copy(folder / name, tmp_path / name)
+    model, side = tmp_path / "policy.onnx", tmp_path / "policy.onnx.json"
+    data = bytearray(model.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    model.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match="SHA-256 does not match"):
+        transmpc_onnx.load(model)
+    shutil.copy(folder / "policy.onnx", model)
+    meta = json.loads(side.read_text())
+    side.write_text(json.dumps({**meta, "n_max": meta["n_max"] + 1}))
+    with pytest.raises(ValueError, match="do not match"):
+        transmpc_onnx.load(model)
+    side.unlink()
+    with pytest.raises(ValueError, match="not an exported ONNX policy"):
+        transmpc_onnx.load(model)
+
+
+def test_standalone_loader_needs_only_numpy_and_onnxruntime(exported, tmp_path):
+    controller, folder = exported
+    shutil.copy(transmpc_onnx.__file__, tmp_path / "transmpc_onnx.py")
+    state, reference = np.array([0.0, 0.0, 0.1, 5.0, 0.1, 0.0]), np.array([[0.5 * i, 0.1, 0.0, 5.0] for i in range(1, 6)])
+    script = (f"import json, sys, numpy as np, transmpc_onnx\n"
+              f"ctrl = transmpc_onnx.load({str(folder / 'policy.onnx')!r})\n"
+              f"a = ctrl(np.array({state.tolist()}), np.array({reference.tolist()}))\n"
+              f"print(json.dumps({{'actions': a.tolist(), 'jax': [m for m in ('jax', 'flax', 'transmpc_mjx') "
+              f"if m in sys.modules]}}))")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    assert done.returncode == 0, done.stderr
+    result = json.loads(done.stdout.splitlines()[-1])
+    assert result["jax"] == []
+    np.testing.assert_allclose(result["actions"], controller(state, reference), atol=1e-5)
+
+
+def test_closed_loop_through_onnxruntime_matches_jax(run_dir):
+    from transmpc_mjx.evaluation.closed_loop_study import run_closed_loop
+
+    controller = load_controller(run_dir)
+    onnx = load_controller(run_dir, backend="onnxruntime")
+    metrics, _ = run_closed_loop(controller.plant, {"jax": controller, "onnx": onnx}, ["sine", "dlc"], [3, 8],
+                                 n_steps=60, progress=False)
+    for path in ("sine", "dlc"):
+        for n in (3, 8):
+            j_jax, j_onnx = metrics["jax"][path][n]["J"], metrics["onnx"][path][n]["J"]
+            assert abs(j_onnx - j_jax) <= 1e-4 * abs(j_jax), (path, n, j_jax, j_onnx)
+
+
+def test_eval_export_onnx_command(run_dir, tmp_path):
+    """``eval export --format onnx`` writes the graphs, its check and its report."""
+    from transmpc_mjx.cli.eval import main
+
+    assert main(["export", "--format", "onnx", "--checkpoint", str(run_dir), "--out", str(tmp_path),
+                 "--no-latency"]) == 0
+    result = json.loads((tmp_path / "export_onnx.json").read_text())
+    assert max(result["max_abs_diff"].values()) < 1e-5 and "policy.onnx" in result["files"]
+    text = export_onnx_run(run_dir, tmp_path / "timed", count=20, repeats=5)
+    assert "| N | JAX controller | ONNX Runtime |" in text
+    assert Path(tmp_path / "timed" / "export_onnx.md").is_file()

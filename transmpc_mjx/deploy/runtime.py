@@ -1,0 +1,51 @@
+"""``load_controller(path, backend="onnxruntime")``: a learned controller run by ONNX Runtime.
+
+``path`` is an exported ``.onnx`` file or a folder of them (written by
+``python -m eval export --format onnx``), or a training run folder, which is exported in memory.
+The controller is the standalone :class:`.transmpc_onnx.OnnxController` with the package's own
+input checks (:func:`transmpc_mjx.controller.check_inputs` and ``check_domain``) and the plant
+object attached, so the evaluation studies can drive it like any controller.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from transmpc_mjx.controller import check_domain, check_inputs
+from transmpc_mjx.deploy import transmpc_onnx
+from transmpc_mjx.plants import get_plant
+
+
+def package_checks(plant):
+    """The input checks of :class:`transmpc_mjx.Controller` for an ONNX controller of ``plant``."""
+    def check(state, reference, meta: dict, fixed_horizon: int | None = None):
+        state, reference = check_inputs(state, reference, meta["n_x"], meta["n_ref"], meta["n_max"], fixed_horizon)
+        check_domain(state, reference, plant)
+        return state, reference
+    return check
+
+
+def is_run_folder(path: Path) -> bool:
+    from transmpc_mjx.training.horizon_set import MANIFEST
+
+    return path.is_dir() and ((path / "config.json").is_file() or (path / MANIFEST).is_file())
+
+
+def load_onnx_controller(path, threads: int = 1, per_horizon: bool = False,
+                         attention: str = "fused") -> transmpc_onnx.OnnxController:
+    """The ONNX Runtime controller of ``path`` (module docstring); ``threads``: intra-op threads.
+    For a run folder, ``per_horizon`` and ``attention`` choose the graphs exported
+    (:func:`.onnx_export.graphs_of`)."""
+    path = Path(path)
+    if is_run_folder(path):
+        from transmpc_mjx.controller import load_controller
+        from transmpc_mjx.deploy.onnx_export import graphs_of
+
+        controller = load_controller(path)
+        options = transmpc_onnx.session_options(threads)
+        graphs = [transmpc_onnx.Graph(model, meta, options)
+                  for _, model, meta in graphs_of(controller, per_horizon, attention)]
+        return transmpc_onnx.assemble(graphs, check=package_checks(controller.plant), plant=controller.plant)
+    ctrl = transmpc_onnx.load(path, threads=threads)
+    ctrl.plant = get_plant(ctrl.meta["plant"], ctrl.meta["dynamics"])
+    ctrl.check = package_checks(ctrl.plant)
+    return ctrl
