@@ -1,13 +1,17 @@
 """CPU latency per control sequence at batch 1 for N = 1..N_max: the in-process jitted controller,
 the exported StableHLO artifact (in this process and in a fresh runtime interpreter that imports
-only jax, numpy and the loader), and IPOPT in the same run; then a size sweep (d_embed x layers)
-at N = N_max.
+only jax, numpy and the loader), the ONNX export under ONNX Runtime (one graph for every N with
+one and two intra-op threads, plain MatMul/Softmax attention, fixed-shape per-N graphs), and
+IPOPT in the same run; then a size sweep (d_embed x layers) at N = N_max.
 
 IPOPT ("warm", the default) drives the plant along the sine path for each N, warm-started from
 its previous solution as in deployment (as ``python -m eval timing`` does), and every learned
 variant is timed on exactly the inputs IPOPT saw; "cold" forgets the warm start before each call
-on sampled problems. "controller" columns time the user's call (input checks, padding, device
-call, copy back); "raw" columns time the compiled function alone on device arrays.
+on sampled problems. "controller" and "onnx" columns time the user's call (input checks,
+padding, device call, copy back); "raw" columns time the compiled function (ONNX Runtime: the
+session) alone. Medians, and the 99th percentile (``*_p99_us``) where the jitter matters.
+
+    python benchmarks/cpu_latency.py --checkpoint checkpoints/vehicle-transmpc-paper --sweep ''
 """
 from __future__ import annotations
 
@@ -42,9 +46,21 @@ def ipopt_available() -> bool:
     return True
 
 
+def timed(fn, arg_sets, repeats: int, warmup: int = 3) -> dict:
+    """``{"median_us", "p99_us"}`` of ``fn(*args)`` cycling through ``arg_sets`` (result ready)."""
+    for i in range(warmup):
+        jax.block_until_ready(fn(*arg_sets[i % len(arg_sets)]))
+    times = []
+    for i in range(repeats):
+        start = time.perf_counter()
+        jax.block_until_ready(fn(*arg_sets[i % len(arg_sets)]))
+        times.append(time.perf_counter() - start)
+    return {"median_us": 1e6 * float(np.median(times)), "p99_us": 1e6 * float(np.percentile(times, 99))}
+
+
 def ipopt_warm(plant, horizon: int, n_calls: int, path: str = "sine"):
-    """IPOPT in closed loop along ``path`` at horizon N: (seconds per call after 3 warm-up calls,
-    the (state, reference) inputs of those calls)."""
+    """IPOPT in closed loop along ``path`` at horizon N: ({"median_us", "p99_us"} per call after 3
+    warm-up calls, the (state, reference) inputs of those calls, failures)."""
     from transmpc_mjx.closed_loop import simulate_controller
     from transmpc_mjx.mpc import IpoptMPC, IpoptOptions
     from transmpc_mjx.references import resolve_path
@@ -61,7 +77,8 @@ def ipopt_warm(plant, horizon: int, n_calls: int, path: str = "sine"):
         inputs.append((np.array(state, float), np.array(reference, float)))
         return actions
     simulate_controller(plant, recorder, table, horizon, n_calls + 3)
-    return float(np.median(times[3:])), inputs[3:], mpc.n_failures
+    stats = {"median_us": 1e6 * float(np.median(times[3:])), "p99_us": 1e6 * float(np.percentile(times[3:], 99))}
+    return stats, inputs[3:], mpc.n_failures
 
 
 def ipopt_cold(plant, horizon: int, pairs, repeats: int) -> float:
@@ -76,17 +93,27 @@ def ipopt_cold(plant, horizon: int, pairs, repeats: int) -> float:
     return c.median_time(call, pairs, repeats, warmup=2)["median_s"]
 
 
+def onnx_variants(controller) -> dict:
+    """The ONNX Runtime controllers timed: name -> controller (each exported in memory)."""
+    from transmpc_mjx.deploy.runtime import onnx_controller
+
+    return {"onnx": onnx_controller(controller), "onnx_2threads": onnx_controller(controller, threads=2),
+            "onnx_plain": onnx_controller(controller, attention="plain"),
+            "onnx_fixed": onnx_controller(controller, per_horizon=True)}
+
+
 def latency_rows(controller, exported, artifact, ipopt: str, horizons, repeats: int, ipopt_calls: int,
                  jax_config: dict) -> list[dict]:
     from transmpc_mjx.export import runtime_latency, sample_problems
 
     jit_params = jax.jit(controller.policy.apply)
+    onnx = onnx_variants(controller)
     rows, inputs = [], {}
     for horizon in horizons:
         row = {"N": horizon}
         if ipopt == "warm":
-            seconds, pairs, failures = ipopt_warm(controller.plant, horizon, ipopt_calls)
-            row.update(ipopt_us=1e6 * seconds, ipopt_failures=failures)
+            stats, pairs, failures = ipopt_warm(controller.plant, horizon, ipopt_calls)
+            row.update(ipopt_us=stats["median_us"], ipopt_p99_us=stats["p99_us"], ipopt_failures=failures)
         else:
             states, references = sample_problems(controller.plant, controller.n_max, [horizon])[horizon]
             pairs = list(zip(states, references))
@@ -94,11 +121,15 @@ def latency_rows(controller, exported, artifact, ipopt: str, horizons, repeats: 
                 row["ipopt_us"] = 1e6 * ipopt_cold(controller.plant, horizon, pairs, ipopt_calls)
         inputs[horizon] = (np.stack([s for s, _ in pairs]), np.stack([r for _, r in pairs]))
         device = raw_args(controller, pairs)
-        timed = {"controller": (controller, pairs),
-                 "controller_raw": (lambda *a: jit_params(controller.params, *a), device),
-                 "export": (exported, pairs), "export_raw": (exported.raw, device)}
-        for name, (fn, args) in timed.items():
-            row[f"{name}_us"] = 1e6 * c.median_time(fn, args, repeats, warmup=3)["median_s"]
+        graph = onnx["onnx"].graphs[horizon]
+        variants = {"controller": (controller, pairs),
+                    "controller_raw": (lambda *a: jit_params(controller.params, *a), device),
+                    "export": (exported, pairs), "export_raw": (exported.raw, device),
+                    "onnx_raw": (graph, [(s.astype(np.float32), r.astype(np.float32)) for s, r in pairs]),
+                    **{name: (ctrl, pairs) for name, ctrl in onnx.items()}}
+        for name, (fn, args) in variants.items():
+            stats = timed(fn, args, repeats)
+            row[f"{name}_us"], row[f"{name}_p99_us"] = stats["median_us"], stats["p99_us"]
         rows.append(row)
         print(row, flush=True)
     runtime = runtime_latency(artifact, inputs, repeats, warmup=3, jax_config=jax_config)
@@ -106,8 +137,8 @@ def latency_rows(controller, exported, artifact, ipopt: str, horizons, repeats: 
         row["runtime_us"] = runtime["latency"][row["N"]]["call_us"]
         row["runtime_raw_us"] = runtime["latency"][row["N"]]["raw_us"]
         if "ipopt_us" in row:
-            row["ipopt_over_controller"] = row["ipopt_us"] / row["controller_us"]
-            row["ipopt_over_runtime"] = row["ipopt_us"] / row["runtime_us"]
+            for name in ("controller", "runtime", "onnx", "onnx_fixed"):
+                row[f"ipopt_over_{name}"] = row["ipopt_us"] / row[f"{name}_us"]
     return rows, runtime["loaded"]
 
 
@@ -131,7 +162,8 @@ def size_sweep(plant, n_max: int, sizes: list[tuple[int, int]], repeats: int) ->
 
 def main() -> None:
     p = c.parser("cpu_latency", __doc__.splitlines()[0])
-    p.add_argument("--run-dir", type=Path, help="trained run folder (default: random parameters of --preset)")
+    p.add_argument("--run-dir", "--checkpoint", type=Path,
+                   help="trained run folder (default: random parameters of --preset)")
     p.add_argument("--preset", default="default", help="model sizes when no --run-dir is given")
     p.add_argument("--repeats", type=int, default=300, help="timed calls per N of the learned controllers")
     p.add_argument("--ipopt", choices=("warm", "cold", "none"), default="warm", help="IPOPT timing (see above)")
@@ -168,7 +200,11 @@ def main() -> None:
     sizes = [tuple(int(v) for v in s.split("x")) for s in args.sweep.split(",") if s]
     sweep = size_sweep(controller.plant, n_max, sizes, args.repeats)
     columns = ["N", "controller_us", "controller_raw_us", "export_us", "export_raw_us", "runtime_us", "runtime_raw_us"]
-    c.print_table(rows, columns + (["ipopt_us", "ipopt_over_controller", "ipopt_over_runtime"] if ipopt != "none" else []))
+    with_ipopt = ipopt != "none"
+    c.print_table(rows, columns + (["ipopt_us", "ipopt_over_controller", "ipopt_over_runtime"] if with_ipopt else []))
+    c.print_table(rows, ["N", "onnx_us", "onnx_p99_us", "onnx_raw_us", "onnx_2threads_us", "onnx_plain_us",
+                         "onnx_fixed_us", "onnx_fixed_p99_us", "controller_p99_us"]
+                  + (["ipopt_us", "ipopt_p99_us", "ipopt_over_onnx", "ipopt_over_onnx_fixed"] if with_ipopt else []))
     print(f"training modules imported by the runtime interpreter: {loaded or 'none'}; load average {load}")
     if sweep:
         c.print_table(sweep, ["d_embed", "n_layers", "d_ff", "parameters", "controller_us"])

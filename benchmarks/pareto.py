@@ -2,10 +2,11 @@
 one point per run folder (TransMPC at several sizes, baselines), IPOPT in the same run.
 
 For the horizon N (default 20): IPOPT drives the plant along the sine path, warm-started as in
-deployment, and its calls are timed; each learned controller is timed (the user's call, median)
-on exactly those inputs. Closed-loop J on each path (default sine and dlc) comes from
+deployment, and its calls are timed; each learned controller is timed (the user's call, median
+and 99th percentile) on exactly those inputs, in process (JAX) and exported to ONNX Runtime. Closed-loop J on each path (default sine and dlc) comes from
 ``transmpc_mjx.evaluation.closed_loop_study.run_closed_loop`` with every controller and IPOPT in
-one study. The front is the set of runs no other run beats in both latency and mean J / J_IPOPT.
+one study. The front is the set of runs no other run beats in both latency (the faster of the two
+backends) and mean J / J_IPOPT.
 
     python benchmarks/pareto.py RUN [RUN ...] [--png docs/img/pareto.png]
 """
@@ -22,7 +23,7 @@ from pathlib import Path  # noqa: E402
 
 import _common as c  # noqa: E402
 import numpy as np  # noqa: E402
-from cpu_latency import ipopt_warm  # noqa: E402
+from cpu_latency import ipopt_warm, timed  # noqa: E402
 
 
 def describe(path: Path, controller) -> dict:
@@ -55,13 +56,18 @@ def plot(points: list[dict], ipopt: dict, horizon: int, out: Path, title: str) -
     fig, ax = plt.subplots(figsize=(7, 4.5))
     on_front = set(front(points))
     for p in points:
-        ax.scatter(p["latency_us"], p["J_ratio"], s=40, color="C0" if p["name"] in on_front else "C7", zorder=3)
+        ax.scatter(p["jax_us"], p["J_ratio"], s=40, color="C0" if p["name"] in on_front else "C7", zorder=3)
+        ax.scatter(p["onnx_us"], p["J_ratio"], s=40, marker="D", facecolors="none",
+                   edgecolors="C0" if p["name"] in on_front else "C7", zorder=3)
+        ax.plot([p["jax_us"], p["onnx_us"]], [p["J_ratio"]] * 2, color="C7", lw=0.8, zorder=2)
         ax.annotate(f"{p['name']}\n({p['parameters']:,} params)", (p["latency_us"], p["J_ratio"]), fontsize=7,
                     xytext=(4, 4), textcoords="offset points")
     ax.scatter(ipopt["latency_us"], 1.0, marker="*", s=120, color="C3", zorder=3)
     ax.annotate("IPOPT", (ipopt["latency_us"], 1.0), fontsize=8, xytext=(4, -10), textcoords="offset points")
     ax.axvline(ipopt["latency_us"] / 30, color="C2", ls="--", lw=1, label="30x faster than IPOPT")
     ax.axhline(1.02, color="C1", ls=":", lw=1, label="J within 2% of IPOPT")
+    ax.scatter([], [], s=40, color="C7", label="JAX (in process)")
+    ax.scatter([], [], s=40, marker="D", facecolors="none", edgecolors="C7", label="ONNX Runtime")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.yaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
@@ -105,11 +111,17 @@ def main() -> None:
         controllers[controller.name], info[controller.name] = controller, {"run": str(path), **describe(path, controller)}
     plant = next(iter(controllers.values())).plant
     load = os.getloadavg()
-    ipopt_s, inputs, failures = ipopt_warm(plant, args.horizon, args.ipopt_calls)
-    ipopt = {"latency_us": 1e6 * ipopt_s, "timing_failures": failures}
+    stats, inputs, failures = ipopt_warm(plant, args.horizon, args.ipopt_calls)
+    ipopt = {"latency_us": stats["median_us"], "p99_us": stats["p99_us"], "timing_failures": failures}
+    from transmpc_mjx.deploy.runtime import onnx_controller
+
     for name, controller in controllers.items():
-        info[name]["latency_us"] = 1e6 * c.median_time(controller, inputs, args.repeats, warmup=3)["median_s"]
-        print(f"{name}: {info[name]['latency_us']:.0f} us (IPOPT {ipopt['latency_us']:.0f} us)", flush=True)
+        for backend, ctrl in (("jax", controller), ("onnx", onnx_controller(controller))):
+            backend_stats = timed(ctrl, inputs, args.repeats)
+            info[name][f"{backend}_us"], info[name][f"{backend}_p99_us"] = backend_stats["median_us"], backend_stats["p99_us"]
+        info[name]["latency_us"] = min(info[name]["jax_us"], info[name]["onnx_us"])
+        print(f"{name}: JAX {info[name]['jax_us']:.0f} us, ONNX Runtime {info[name]['onnx_us']:.0f} us "
+              f"(IPOPT {ipopt['latency_us']:.0f} us)", flush=True)
     metrics, _ = run_closed_loop(plant, {**controllers, "ipopt": IpoptMPC(plant, args.horizon)}, args.paths,
                                  [args.horizon], n_steps=args.steps)
     ipopt["J"] = {path: metrics["ipopt"][path][args.horizon]["J"] for path in metrics["ipopt"]}
@@ -121,13 +133,15 @@ def main() -> None:
         row = info[name]
         row.update(name=name, J={k: v["J"] for k, v in m.items()}, dy={k: v["dy"] for k, v in m.items()},
                    J_ratio_per_path={k: v["J"] / ipopt["J"][k] for k, v in m.items()},
-                   speedup_vs_ipopt=ipopt["latency_us"] / row["latency_us"])
+                   speedup_vs_ipopt=ipopt["latency_us"] / row["latency_us"],
+                   onnx_speedup_vs_ipopt=ipopt["latency_us"] / row["onnx_us"])
         row["J_ratio"] = float(np.mean(list(row["J_ratio_per_path"].values())))
         points.append(row)
     on_front = front(points)
     for row in points:
         row["on_front"] = row["name"] in on_front
-    c.print_table(points, ["name", "policy", "parameters", "latency_us", "speedup_vs_ipopt", "J_ratio", "on_front"])
+    c.print_table(points, ["name", "policy", "parameters", "jax_us", "onnx_us", "onnx_p99_us", "onnx_speedup_vs_ipopt",
+                           "J_ratio", "on_front"])
     print(f"IPOPT: {ipopt['latency_us']:.0f} us, J {ipopt['J']}; load average at start {load}")
     if args.png:
         env = c.environment()

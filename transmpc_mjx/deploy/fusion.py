@@ -96,12 +96,12 @@ def _emit_attention(g: Graph, a, heads: int, mode: str):
     if mode == "plain":  # fold the 1/sqrt(d_head) scale into the query projection
         scale = np.concatenate([np.full(width, 1 / np.sqrt(d_head)), np.ones(2 * width)]).astype(kernel.dtype)
         kernel, bias = kernel * scale, bias * scale
-    if mode == "fused":  # on (1, T, width): the operator wants a batch axis
-        q, k, v = g.op("Split", g.op("Add", g.op("MatMul", g.op("Unsqueeze", x, i64([0])), kernel), bias),
-                       i64([width] * 3), axis=-1, outputs=3)
+    qkv = g.op("Add", g.op("MatMul", x, kernel), bias)  # 2-D, so the runtime fuses it into one Gemm
+    if mode == "fused":  # the operator wants a batch axis: (1, T, width)
+        q, k, v = g.op("Split", g.op("Unsqueeze", qkv, i64([0])), i64([width] * 3), axis=-1, outputs=3)
         mixed = g.op("Attention", q, k, v, g.op("Unsqueeze", mask, i64([0])), q_num_heads=heads, kv_num_heads=heads)
-        return g.op("Squeeze", g.op("Add", g.op("MatMul", mixed, wo.reshape(width, -1)), bo), i64([0]))
-    q, k, v = g.op("Split", g.op("Add", g.op("MatMul", x, kernel), bias), i64([width] * 3), axis=-1, outputs=3)
+        return g.op("Add", g.op("MatMul", g.op("Squeeze", mixed, i64([0])), wo.reshape(width, -1)), bo)
+    q, k, v = g.op("Split", qkv, i64([width] * 3), axis=-1, outputs=3)
     split = lambda t, perm: g.op("Transpose", g.op("Reshape", t, i64([0, heads, d_head])), perm=perm)  # noqa: E731
     scores = g.op("MatMul", split(q, [1, 0, 2]), split(k, [1, 2, 0]))  # (heads, T, T)
     masked = g.op("Where", mask, scores, np.asarray(np.finfo(np.float32).min, np.float32))

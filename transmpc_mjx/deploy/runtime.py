@@ -38,14 +38,19 @@ def load_onnx_controller(path, threads: int = 1, per_horizon: bool = False,
     path = Path(path)
     if is_run_folder(path):
         from transmpc_mjx.controller import load_controller
-        from transmpc_mjx.deploy.onnx_export import graphs_of
 
-        controller = load_controller(path)
-        options = transmpc_onnx.session_options(threads)
-        graphs = [transmpc_onnx.Graph(model, meta, options)
-                  for _, model, meta in graphs_of(controller, per_horizon, attention)]
-        return transmpc_onnx.assemble(graphs, check=package_checks(controller.plant), plant=controller.plant)
+        return onnx_controller(load_controller(path), threads, per_horizon, attention)
     ctrl = transmpc_onnx.load(path, threads=threads)
     ctrl.plant = get_plant(ctrl.meta["plant"], ctrl.meta["dynamics"])
     ctrl.check = package_checks(ctrl.plant)
     return ctrl
+
+
+def onnx_controller(controller, threads: int = 1, per_horizon: bool = False,
+                    attention: str = "fused") -> transmpc_onnx.OnnxController:
+    """An in-process Controller or HorizonSet exported in memory and run by ONNX Runtime."""
+    from transmpc_mjx.deploy.onnx_export import graphs_of
+
+    options = transmpc_onnx.session_options(threads)
+    graphs = [transmpc_onnx.Graph(model, meta, options) for _, model, meta in graphs_of(controller, per_horizon, attention)]
+    return transmpc_onnx.assemble(graphs, check=package_checks(controller.plant), plant=controller.plant)
