@@ -42,8 +42,8 @@ def test_a_run_killed_before_its_first_checkpoint_resumes_from_the_start(tmp_pat
     """The one training of this file: --resume of a checkpoint-less run starts it; the output,
     the progress messages and the files' modes (the umask's, 0644 here) are a normal run's."""
     out = tmp_path / "run"
-    killed_run(out, make_config(parse_args(["--preset", "tiny", "--steps", "100"])))
-    done = train_cli("--preset", "tiny", "--steps", "100", "--out", out, "--resume", umask=0o022)
+    killed_run(out, make_config(parse_args(["--preset", "tiny"])))  # the tiny_run's config: compiled once
+    done = train_cli("--preset", "tiny", "--out", out, "--resume", umask=0o022)
     assert done.returncode == 0, messages(done)
     err = messages(done)
     assert "holds no checkpoint yet: starting its run from iteration 0" in err
@@ -53,10 +53,10 @@ def test_a_run_killed_before_its_first_checkpoint_resumes_from_the_start(tmp_pat
     assert "sine" in done.stdout and "dlc" in done.stdout and "mean |dy|" in done.stdout
     assert f"checkpoint: {out}" in done.stdout
     log = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
-    assert [r["step"] for r in log] == [0, 100] and log[0]["eval_cost_per_step"] != 9.9  # the stale line is gone
-    assert log[1]["compile_seconds"] > 0
+    assert [r["step"] for r in log] == [0, 100, 200] and log[0]["eval_cost_per_step"] != 9.9  # the stale line is gone
+    assert log[1]["compile_seconds"] > 0 and "compile_seconds" not in log[2]
     config = json.loads((out / "config.json").read_text())
-    assert config["steps"] == 100 and config["dynamics"] == "analytic"
+    assert config["steps"] == 200 and config["dynamics"] == "analytic"
     files = [p for p in out.rglob("*") if p.is_file()]
     assert (out / "config.json") in files and any(p.parent.name == "d" for p in files)
     assert {oct(stat.S_IMODE(p.stat().st_mode)) for p in files} == {"0o644"}
@@ -115,10 +115,11 @@ def test_a_changed_run_gets_its_own_default_folder(tmp_path):
     assert done.returncode == 2 and "cannot resume runs/vehicle-transmpc-tiny-steps50" in messages(done)
 
 
-def test_progress_says_compiling_then_times_from_the_first_chunk(capsys):
+def test_progress_says_compiling_then_times_from_the_first_chunk(capsys, monkeypatch, tmp_path):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     config = preset_config("tiny", steps=400)  # chunks of 100
     progress = Progress(config, "training")
-    assert "training: compiling (about 10 s on an idle 2-core CPU" in capsys.readouterr().err
+    assert "training: compiling (about 80 s on a 2-core CPU shared with other jobs) ..." in capsys.readouterr().err
     record = {"step": 100, "seconds": 2.0, "compile_seconds": 80.0, "loss": 1.0, "eval_cost_per_step": 0.5,
               "skipped": 0.0, "val_ratio": 1.25}
     progress(record)
@@ -129,6 +130,8 @@ def test_progress_says_compiling_then_times_from_the_first_chunk(capsys):
     assert "compiled in 80 s" in err and "val_ratio=1.250" in err and "<00:0" in err  # seconds left, not minutes
     progress({k: v for k, v in {**record, "step": 400}.items() if k != "val_ratio"})  # records without it
     assert progress.bar.n == 400
+    Progress(config, "again")
+    assert "again: compiling (about 80 s, as last time on this machine) ..." in capsys.readouterr().err
 
 
 def test_a_misspelt_model_key_is_refused():

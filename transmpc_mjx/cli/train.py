@@ -11,19 +11,12 @@ import json
 import sys
 from pathlib import Path
 
-from transmpc_mjx.cli import catalog
+from transmpc_mjx.cli import catalog, compile_times
 from transmpc_mjx.training import run_folder
 from transmpc_mjx.training.config import PRESETS, TrainConfig, parse_overrides, preset_config
 from transmpc_mjx.training.horizon_set import member_config, member_folder
 
 DYNAMICS = ("analytic", "mjx")
-# Seconds from the start of a run to its first chunk (building, the initial evaluation,
-# compiling), measured with `python -m train --dynamics D --preset P` on an idle 2-core CPU
-# (AMD EPYC, jax 0.10.2); the paper preset's on an H100 (first chunk minus a median chunk, from
-# the committed checkpoints' logs).
-COMPILE_SECONDS = {("analytic", "tiny"): (10, "an idle 2-core CPU"), ("mjx", "tiny"): (25, "an idle 2-core CPU"),
-                   ("analytic", "default"): (25, "an idle 2-core CPU"), ("mjx", "default"): (60, "an idle 2-core CPU"),
-                   ("analytic", "paper"): (25, "an H100"), ("mjx", "paper"): (50, "an H100")}
 
 
 def parse_args(argv=None, prog: str = "transmpc-train") -> argparse.Namespace:
@@ -88,15 +81,16 @@ class Progress:
 
     def __init__(self, config: TrainConfig, label: str):
         self.config, self.label, self.bar = config, label, None
-        estimate = COMPILE_SECONDS.get((config.dynamics, config.preset))
-        about = f" (about {estimate[0]} s on {estimate[1]}, more under load)" if estimate else ""
-        print(f"{label}: compiling{about} ...", file=sys.stderr, flush=True)
+        estimate = compile_times.estimate(config)
+        print(f"{label}: compiling{f' ({estimate})' if estimate else ''} ...", file=sys.stderr, flush=True)
 
     def __call__(self, record: dict) -> None:
         from tqdm import tqdm
 
         if self.bar is None:
-            print(f"{self.label}: compiled in {record.get('compile_seconds', 0.0):.0f} s", file=sys.stderr)
+            seconds = record.get("compile_seconds", 0.0)
+            print(f"{self.label}: compiled in {seconds:.0f} s", file=sys.stderr)
+            compile_times.remember(self.config, seconds)
             start = record["step"] - self.config.chunk
             self.bar = tqdm(total=self.config.steps, initial=start, desc=self.label, unit="it")
             self.bar.start_t -= record["seconds"]  # the first chunk's own time: a rate at once
