@@ -86,7 +86,12 @@ def reference_from_path(path: references.Path, n_rows: int) -> np.ndarray:
     return references.extend_rows(path.rows, n_rows, path.dt)
 
 
-def make_vehicle(reference_family: dict | None = None, reset_spread: float = 1.0) -> Plant:
+# Chosen on the validation paths (docs/results.md): resets within half of RESET_SPREAD train the
+# closed loop better than the full spread (val_ratio 0.982 against 1.017, two seeds each).
+DEFAULT_RESET_SPREAD = 0.5
+
+
+def make_vehicle(reference_family: dict | None = None, reset_spread: float = DEFAULT_RESET_SPREAD) -> Plant:
     """The vehicle and its tracking task.
 
     Args:
