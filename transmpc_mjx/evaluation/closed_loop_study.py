@@ -31,14 +31,14 @@ def horizons_of(controller, horizons) -> list[int]:
 
 
 def check_horizons(controllers: dict, horizons) -> None:
-    """Refuse horizons beyond a learned controller's N_max, and requests that no controller
-    serves at all; a horizon set leaves the horizons it has no member for blank.
+    """Refuse horizons beyond a controller's N_max, and requests that no controller serves at
+    all; a horizon set leaves the horizons it has no member for blank.
 
     Raises ValueError naming the controller and what it serves.
     """
     for name, controller in controllers.items():
         beyond = sorted({int(n) for n in horizons if n > controller.n_max})
-        if beyond and isinstance(controller, LEARNED):
+        if beyond:
             served = (f"N = {', '.join(map(str, controller.horizons))}" if isinstance(controller, HorizonSet)
                       else f"N = 1..{controller.n_max}")
             raise ValueError(f"controller {name!r} serves {served} (N_max = {controller.n_max}); "
