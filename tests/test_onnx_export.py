@@ -32,8 +32,8 @@ def noisy(params):
     return jax.tree.unflatten(tree, [x + 0.1 * jax.random.normal(k, x.shape) for x, k in zip(leaves, keys)])
 
 
-def perturbed_controller(policy_name: str, n_max: int = 8, **sizes) -> Controller:
-    policy = make_policy(policy_name, get_plant("vehicle"), n_max, **sizes)
+def perturbed_controller(policy_name: str, n_max: int = 8, plant: str = "vehicle", **sizes) -> Controller:
+    policy = make_policy(policy_name, get_plant(plant), n_max, **sizes)
     return Controller(policy, noisy(policy.init(jax.random.PRNGKey(0))), name=policy_name)
 
 
@@ -80,15 +80,18 @@ def test_fixed_shape_graphs_and_folder_loading(exported):
 @pytest.mark.parametrize("name, sizes, attention", [
     ("transmpc", {"d_embed": 16, "n_heads": 2, "d_ff": 16, "n_layers": 1}, "plain"),
     ("mlp", {"d_embed": 16, "horizon": 5}, "fused"),
+    ("transmpc", {"plant": "diffdrive-smooth", "mirror": True, "d_embed": 16, "n_heads": 2, "d_ff": 16,
+                  "n_layers": 1}, "fused"),  # another feature map, and the mirror's argmin and dynamic slices
     pytest.param("bigru", {"d_embed": 8, "d_ff": 8, "gru_layers": 1}, "fused", marks=pytest.mark.slow),
 ])
-def test_other_architectures_and_attention_forms(name, sizes, attention):
+def test_other_architectures_plants_and_attention_forms(name, sizes, attention):
     controller = perturbed_controller(name, **sizes)
     models = graphs_of(controller, attention=attention)
     options = transmpc_onnx.session_options()
     ctrl = transmpc_onnx.assemble([transmpc_onnx.Graph(model, meta, options) for _, model, meta in models])
     assert ctrl.horizons == ([5] if name == "mlp" else list(range(1, 9)))
     problems = sample_problems(controller.plant, 8, ctrl.horizons, count=50, seed=2)
+    assert ctrl.meta["plant"] == controller.plant.name
     assert max(max_differences(ctrl, controller, problems).values()) < 1e-5
 
 

@@ -270,6 +270,22 @@ def _slice(g, eqn, a):
     return out
 
 
+@rule("dynamic_slice")
+def _dynamic_slice(g, eqn, a):
+    """Slice at run-time starts, clamped into range as JAX clamps them."""
+    x, *starts = a
+    sizes = eqn.params["slice_sizes"]
+    parts = []
+    for start, size, dim in zip(starts, sizes, x.shape):
+        if isinstance(start, Tensor):
+            start = g.op("Reshape", g.op("Cast", start, to=onnx.TensorProto.INT64), i64([1]))
+            parts.append(g.op("Min", g.op("Max", start, i64([0])), i64([dim - size])))
+        else:
+            parts.append(i64([min(max(int(start), 0), dim - size)]))
+    begin = g.op("Concat", *parts, axis=0)
+    return g.op("Slice", x, begin, g.op("Add", begin, i64(sizes)), i64(range(len(sizes))))
+
+
 @rule("pad")
 def _pad(g, eqn, a):
     config = eqn.params["padding_config"]
