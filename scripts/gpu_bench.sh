@@ -8,6 +8,9 @@
 #   batch           batch 1..1e6 sequences/s in f32 and bf16, bf16 accuracy (trained parameters)
 #   train_mjx       paper preset through MJX (compile ~90 s, short timed chunks)
 #   mlp bigru mamba ttt   the baselines' training throughput at the paper preset's sizes
+#   mjx_step        only when ONLY names it (issue 19): the paper-preset MJX training iteration with
+#                   the sub-steps differentiated three ways (reverse = the old default, remat,
+#                   forward), compiled side by side and timed in turn; about 120 s, mostly compile
 # Benchmarks run in that order. The first four always run (about 250 s on an H100 with the wheel
 # install: MJX's compile is most of it); a baseline whose estimate would end past BUDGET seconds
 # (default 240, counted from the start) is skipped and says so: run those later with ONLY="...".
@@ -41,20 +44,23 @@ if [ "$QUICK" = 1 ]; then  # also hide casadi, as on the GPU machine, so no benc
   echo 'raise ImportError("casadi is hidden by QUICK=1 (the GPU machine has none)")' > /tmp/gpu_bench_nocasadi/casadi/__init__.py
   export PYTHONPATH=/tmp/gpu_bench_nocasadi:$PYTHONPATH
   Q=--quick; TRAIN="--chunk 10 --chunks 1 --repeats 2"; MJX="--chunk 2 --chunks 1"; BASE="--chunk 10 --chunks 1"
+  MJX_STEP="--chunk 2 --chunks 1"
   BATCH="--max-batch 100 --micro-batch 32 --accuracy-count 64"; PRESET=tiny
   BF16_MODEL='{"d_embed":16,"n_heads":2,"d_ff":16,"n_layers":1,"dtype":"bfloat16"}'
 else
   Q=; TRAIN="--chunk 100 --chunks 3 --repeats 20"; MJX="--chunk 10 --chunks 2"; BASE="--chunk 50 --chunks 2"
+  MJX_STEP="--chunk 10 --chunks 3"
   BATCH="--max-batch 1000000 --factor 10"; PRESET=paper
   BF16_MODEL='{"d_embed":256,"n_heads":4,"d_ff":256,"n_layers":3,"dtype":"bfloat16"}'
 fi
 
 STATUS=0
 LOCK="--lock $OUT/gpu.lock"
-bench() {  # bench NAME ESTIMATE_SECONDS core|optional COMMAND...
+bench() {  # bench NAME ESTIMATE_SECONDS core|optional|named COMMAND...  (named: only when ONLY names it)
   local name=$1 estimate=$2 kind=$3; shift 3
   local now=$(( $(date +%s) - START ))
   if [ -n "$ONLY" ] && [[ " $ONLY " != *" $name "* ]]; then return; fi
+  if [ "$kind" = named ] && [[ " $ONLY " != *" $name "* ]]; then return; fi
   if [ "$QUICK" != 1 ] && [ "$kind" = optional ] && [ $(( now + estimate )) -gt "$BUDGET" ]; then
     echo "[$(date -u +%T) +${now}s] SKIP $name: estimate ${estimate}s would end past the ${BUDGET}s budget"
     return
@@ -90,6 +96,8 @@ bench train_unroll_bf16 80 core python3 benchmarks/train_throughput.py $Q --pres
 bench batch 60 core python3 benchmarks/batch_throughput.py $Q --run-dir "$CKPT" $BATCH --out "$OUT/batch_throughput.json"
 bench train_mjx 110 core python3 benchmarks/train_throughput.py $Q --preset $PRESET --dynamics mjx $MJX --phases '' \
   --out "$OUT/train_mjx.json" $LOCK
+bench mjx_step 120 named python3 benchmarks/mjx_step.py $Q --preset $PRESET --variants reverse remat forward \
+  $MJX_STEP --out "$OUT/mjx_step.json" $LOCK
 for policy in mlp bigru mamba ttt; do
   bench "$policy" 30 optional python3 benchmarks/train_throughput.py $Q --preset $PRESET --policy "$policy" $BASE --phases '' \
     --out "$OUT/train_$policy.json" $LOCK

@@ -1,7 +1,8 @@
 """MJX plants: agreement with the models they twin, finite-difference gradients, no NaN.
 
 MJX compilation dominates the run time, so each plant compiles one function (batched value,
-trajectory and gradient of the N-step cost) and every test reads its results.
+trajectory and gradient of the N-step cost) and every test reads its results; the slow comparison
+of the gradient modes compiles the Jacobian of one control step per mode.
 """
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
+import mujoco
 import numpy as np
 import pytest
 
@@ -17,8 +19,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))  # s
 from mjx_vs_analytic import ode_rollout, smooth_inputs  # noqa: E402
 from transmpc_mjx.cost import rollout_cost
 from transmpc_mjx.plants import get_plant, list_plants
+from transmpc_mjx.plants.mjx_plant import GRADIENT, GRADIENTS, MJCF_DIR, jacobian_vjp
+from transmpc_mjx.plants.mjx_robots import make_diffdrive_mjx, make_vehicle_mjx
 
-N_STEPS, N_MATCH, N_SAMPLES = 20, 4, 60
+N_STEPS, N_MATCH, N_SAMPLES = 20, 5, 60  # N_MATCH: the five input sequences of benchmarks/mjx_vs_analytic.py
 PLANTS = ("vehicle", "diffdrive")
 
 
@@ -76,6 +80,7 @@ def evaluated(request):
         if grads is not None:
             result["grads"] = np.asarray(grads)
         if name == "vehicle":
+            result["ode"] = np.stack([ode_rollout(x, a) for x, a in zip(match_x0, match_actions)])
             rng, h, result["directional"] = np.random.default_rng(1), 1e-5, []
             for _ in range(2):
                 direction = jnp.asarray(rng.normal(size=actions.shape))
@@ -117,7 +122,7 @@ def test_mjx_matches_models_over_short_horizons(evaluated):
     position = lambda a, b: np.hypot(a[..., 0] - b[..., 0], a[..., 1] - b[..., 1]).max()
     speeds = lambda a, b: np.abs(a[..., 3:5] - b[..., 3:5]).max()
     if evaluated["name"] == "vehicle":
-        ode = np.stack([ode_rollout(x, a) for x, a in zip(evaluated["x0"][:N_MATCH], evaluated["actions"][:N_MATCH])])
+        ode = evaluated["ode"]
         assert position(mjx_states, ode) < 0.01 and speeds(mjx_states, ode) < 0.03
         assert position(mjx_states, analytic_states) < 0.25 and speeds(mjx_states, analytic_states) < 0.06
     else:
@@ -132,3 +137,56 @@ def test_vehicle_gradient_matches_central_differences(evaluated):
     (measured ~1e-9). Only the vehicle's fixture computes gradients (compiling them is slow)."""
     for central, analytic in evaluated["directional"]:
         np.testing.assert_allclose(analytic, central, rtol=1e-6, atol=1e-6)
+
+
+@pytest.mark.parametrize("evaluated", ["vehicle"], indirect=True)
+def test_vehicle_within_3_mm_of_the_single_track_ode(evaluated):
+    """The documented accuracy of the MJX vehicle (docs/results.md): over 20 steps from 5 m/s
+    under the five smooth input sequences of ``benchmarks/mjx_vs_analytic.py``, its largest
+    distance from the continuous single-track ODE (RK4, 1 ms), averaged over the sequences, is
+    below 3 mm in float64 (measured 2.8 mm with 10 sub-steps; 8 sub-steps give 3.6 mm)."""
+    distance = np.hypot(*(evaluated["states"][:N_MATCH, :, :2] - evaluated["ode"][..., :2]).transpose(2, 0, 1))
+    assert distance.max(axis=1).mean() < 0.003
+
+
+def test_jacobian_vjp_is_the_reverse_mode_derivative():
+    """The forward-mode VJP wrapper on a cheap step (the analytic vehicle): its gradient equals
+    plain reverse mode's, for the state and the input."""
+    analytic = get_plant("vehicle")
+    step = lambda s, u: analytic.step(s, u)
+    weights = jnp.arange(1.0, 7.0)
+    s0, u0 = jnp.asarray([0.3, -0.2, 0.1, 4.0, 0.2, 0.1]), jnp.asarray([0.4, 0.05])
+    want = jax.grad(lambda s, u: weights @ step(s, u), argnums=(0, 1))(s0, u0)
+    got = jax.grad(lambda s, u: weights @ jacobian_vjp(step)(s, u), argnums=(0, 1))(s0, u0)
+    for g, w in zip(got, want):
+        np.testing.assert_allclose(g, w, rtol=1e-6)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("make, x0", [(make_vehicle_mjx, [0.3, -0.2, 0.1, 4.0, 0.2, 0.1]),
+                                      (make_diffdrive_mjx, [0.3, -0.2, 0.1, 0.5, 0.3, 2.0, 0.4, 0.3])],
+                         ids=["vehicle", "diffdrive"])
+def test_gradient_modes_agree(make, x0):
+    """Every ``make_step`` gradient mode gives the same Jacobian of one MJX control step (float64,
+    to 1e-9 relative): they differ in what is stored and recomputed, not in the derivative. The
+    robot's wheel law reads the step's start state and its state carries the obstacle. Slow:
+    one compile per mode (about 1-2 minutes on 2 cores)."""
+    with jax.enable_x64(True):
+        plants = {mode: make(gradient=mode) for mode in GRADIENTS}
+        s0 = plants[GRADIENT].embed(jnp.asarray(x0))
+        u0 = jnp.asarray([0.4, 0.05])
+        jacobians = {mode: jax.jit(jax.jacrev(plant.step, argnums=(0, 1)))(s0, u0) for mode, plant in plants.items()}
+    for mode, jacobian in jacobians.items():
+        for got, want in zip(jacobian, jacobians[GRADIENT]):
+            np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * np.abs(want).max(), err_msg=mode)
+
+
+@pytest.mark.parametrize("xml", ["vehicle.xml", "diffdrive.xml"])
+def test_training_models_give_the_constraint_solver_nothing(xml):
+    """No contacts, joint limits, equalities or friction loss in the training MJCF: MJX then
+    skips collision, constraint assembly and the solver (whose iterations reverse mode could not
+    differentiate), so ``disableflags`` have nothing left to remove there."""
+    model = mujoco.MjModel.from_xml_path(str(MJCF_DIR / xml))
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    assert data.ncon == 0 and data.nefc == 0

@@ -135,7 +135,12 @@ class Ctrl:
         return jnp.zeros(self.nu, vector.dtype).at[self.ids].set(vector)
 
 
-def make_step(model: mujoco.MjModel, ctrl_law: Callable, n_substeps: int) -> Callable:
+GRADIENTS = ("reverse", "remat", "forward")
+GRADIENT = "remat"  # never slower than "reverse" on the CPU, a fraction of its memory (docs/benchmarks.md)
+
+
+def make_step(model: mujoco.MjModel, ctrl_law: Callable, n_substeps: int, gradient: str = GRADIENT,
+              unroll: int = 1) -> Callable:
     """``step(s, u) -> s_next`` through ``n_substeps`` MJX steps.
 
     Args:
@@ -143,9 +148,20 @@ def make_step(model: mujoco.MjModel, ctrl_law: Callable, n_substeps: int) -> Cal
       ctrl_law: ``(s0, data, u) -> ctrl`` evaluated at every sub-step, with ``s0`` the simulation
         state at the start of the control step and ``data`` the current MJX data.
       n_substeps: physics steps per control step.
+      gradient: how reverse-mode differentiation goes through the sub-steps; the values are the
+        same up to float rounding, only the cost differs (``benchmarks/mjx_step.py``):
+        ``"reverse"`` stores every intermediate of every sub-step (a few hundred small arrays,
+        each written and read back by its own kernel); ``"remat"`` stores only each sub-step's
+        input (``jax.checkpoint``) and recomputes the sub-step in the backward pass;
+        ``"forward"`` gives the control step a VJP from its Jacobian, computed in forward mode
+        (n_s + n_u tangents through the sub-steps, no backward pass through MJX): its cost grows
+        with the state size, so it suits small planar plants.
+      unroll: sub-steps per iteration of the compiled loop (``lax.scan``'s unroll).
     Returns:
       the step on ``s = [qpos, qvel, extra]``; ``extra`` is carried through unchanged.
     """
+    if gradient not in GRADIENTS:
+        raise ValueError(f"gradient {gradient!r} is not one of {GRADIENTS}")
     mx = mjx.put_model(model)
     data0 = mjx.make_data(mx)
     nq, nv = model.nq, model.nv
@@ -156,10 +172,33 @@ def make_step(model: mujoco.MjModel, ctrl_law: Callable, n_substeps: int) -> Cal
         def substep(data, _):
             return mjx.step(mx, data.replace(ctrl=ctrl_law(s, data, u))), None
 
-        data, _ = jax.lax.scan(substep, data, None, length=n_substeps)
+        if gradient == "remat":
+            substep = jax.checkpoint(substep)
+        data, _ = jax.lax.scan(substep, data, None, length=n_substeps, unroll=unroll)
         return jnp.concatenate([data.qpos, data.qvel, s[nq + nv:]])
 
-    return step
+    return jacobian_vjp(step) if gradient == "forward" else step
+
+
+def jacobian_vjp(step: Callable) -> Callable:
+    """``step(s, u)`` whose reverse-mode derivative is the product with its Jacobians
+    d s_next / d (s, u), computed in forward mode when the step is differentiated (the primal
+    call is ``step`` itself). Forward-mode differentiation of the result is not defined."""
+
+    @jax.custom_vjp
+    def wrapped(s, u):
+        return step(s, u)
+
+    def forward(s, u):
+        both = lambda s, u: (step(s, u),) * 2
+        jacobians, s_next = jax.jacfwd(both, argnums=(0, 1), has_aux=True)(s, u)
+        return s_next, jacobians
+
+    def backward(jacobians, cotangent):
+        return tuple(cotangent @ jacobian for jacobian in jacobians)
+
+    wrapped.defvjp(forward, backward)
+    return wrapped
 
 
 class PlanarBody:

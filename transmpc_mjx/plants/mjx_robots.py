@@ -2,7 +2,9 @@
 
 Each factory keeps the analytic plant's task (cost, features, references, resets) and replaces
 its model by ``mjcf/<robot>.xml`` stepped through MJX with the force law documented in
-:mod:`transmpc_mjx.plants.mjx_plant`.
+:mod:`transmpc_mjx.plants.mjx_plant`. ``step_options`` (``gradient``, ``unroll``) choose how
+:func:`~transmpc_mjx.plants.mjx_plant.make_step` is compiled and differentiated; they change
+the speed, not the values.
 """
 from __future__ import annotations
 
@@ -25,7 +27,7 @@ def _weld_steering(spec) -> None:
         spec.delete(spec.joint(name))
 
 
-def make_vehicle_mjx(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "vehicle.xml") -> Plant:
+def make_vehicle_mjx(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "vehicle.xml", **step_options) -> Plant:
     """The SPEC §1 vehicle on MJX: s = [qpos, qvel] of ``vehicle.xml`` with the steering welded
     (s = [px, py, phi, vx_world, vy_world, w]), x = [px, py, phi, vx, vy, w] with body-frame
     speeds, input [ax, delta]."""
@@ -43,14 +45,15 @@ def make_vehicle_mjx(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "vehicle.xml") -
         return ctrl(drive=mass * u[0], front_slip=inverse_speed, front_steer=-u[1], rear_slip=inverse_speed)
 
     return dataclasses.replace(
-        task, name="vehicle", dynamics=None, dynamics_kind="mjx", step=make_step(model, tyre_law, n_substeps),
+        task, name="vehicle", dynamics=None, dynamics_kind="mjx",
+        step=make_step(model, tyre_law, n_substeps, **step_options),
         observe=lambda s: jnp.stack(chassis.pose_velocity(s)),
         embed=lambda x: chassis.state(*(x[i] for i in range(6))),
         extra={**task.extra, "xml": str(xml), "substeps": n_substeps})
 
 
 def make_diffdrive_mjx(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "diffdrive.xml",
-                       variant: str = "diffdrive") -> Plant:
+                       variant: str = "diffdrive", **step_options) -> Plant:
     """The SPEC §5 robot on MJX: s = [qpos, qvel, ox, oy, r_obs] with the obstacle static in the
     world, x = [px, py, phi, v, w, ox-px, oy-py, r_obs] as in the analytic plant, input [dv, dw];
     ``variant`` picks the cost (``plants.diffdrive.VARIANTS``)."""
@@ -77,5 +80,5 @@ def make_diffdrive_mjx(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "diffdrive.xml
         return jnp.concatenate([s, jnp.stack([x[0] + x[5], x[1] + x[6], x[7]]).astype(s.dtype)])
 
     return dataclasses.replace(
-        task, dynamics=None, dynamics_kind="mjx", step=make_step(model, wheel_law, n_substeps),
+        task, dynamics=None, dynamics_kind="mjx", step=make_step(model, wheel_law, n_substeps, **step_options),
         observe=observe, embed=embed, extra={**task.extra, "xml": str(xml), "substeps": n_substeps})
