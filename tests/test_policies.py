@@ -116,10 +116,13 @@ def test_learns_on_tiny_problem(name):
     step's rollout-cost gradient is finite (the trainer counts the steps it had to skip).
 
     No input-independent action sequence beats the box centre by more than 0.1% on this set
-    (checked by optimising one shared sequence), so a policy that ignores its inputs fails.
+    (checked by optimising one shared sequence, with the arc-length references of earlier
+    versions), so a policy that ignores its inputs fails.
+    The resets keep the full spread: the starts far from the reference are what an
+    input-blind policy cannot serve.
     """
     config = preset_config("tiny").replace(policy=name, model=sizes_for(name), n_max=N_MAX, steps=80, chunk=80,
-                                           checkpoint_every=80)
+                                           checkpoint_every=80, task={"reset_spread": 1.0})
     result = train(config)
     evaluation = [m["eval_cost_per_step"] for m in result.metrics]
     centre = centre_action_cost(config)
