@@ -236,6 +236,15 @@ def _smoothstep(z):
     return z * z * (3 - 2 * z)
 
 
+def _random_speed(keys, length: int, dt: float, speed_range):
+    """A speed profile that ramps once (half the time) between two draws in ``speed_range``."""
+    u = lambda k, lo, hi: jax.random.uniform(k, (), minval=lo, maxval=hi)
+    t = jnp.arange(length) * dt
+    v0 = u(keys[0], *speed_range)
+    v1 = jnp.where(jax.random.bernoulli(keys[1], 0.5), u(keys[2], *speed_range), v0)
+    return v0 + (v1 - v0) * _smoothstep((t - u(keys[3], 0.0, length * dt)) / u(keys[4], 2.0, 6.0))
+
+
 def sample_curvature_path(key, length: int, dt: float, speed_range=(3.0, 8.0), max_curvature=0.12):
     """A random reference of ``length`` rows ``[x, y, phi, v]`` from a curvature profile.
 
@@ -249,11 +258,7 @@ def sample_curvature_path(key, length: int, dt: float, speed_range=(3.0, 8.0), m
     u = lambda k, lo, hi, shape=(): jax.random.uniform(k, shape, minval=lo, maxval=hi)
     on = jax.random.bernoulli(keys[0], 0.6, (4,)).astype(jnp.float32)
 
-    t = jnp.arange(length) * dt
-    v0 = u(keys[1], *speed_range)
-    v1 = jnp.where(jax.random.bernoulli(keys[2], 0.5), u(keys[3], *speed_range), v0)
-    t_change, ramp = u(keys[4], 0.0, length * dt), u(keys[5], 2.0, 6.0)
-    v = v0 + (v1 - v0) * _smoothstep((t - t_change) / ramp)
+    v = _random_speed(keys[1:6], length, dt, speed_range)
     ds = v * dt
     s = jnp.concatenate([jnp.zeros(1), jnp.cumsum(0.5 * (ds[1:] + ds[:-1]))])
 
@@ -293,10 +298,7 @@ def sample_graph_path(key, length: int, dt: float, speed_range=(3.0, 8.0), max_c
     keys = jax.random.split(key, 9)
     u = lambda k, lo, hi, shape=(): jax.random.uniform(k, shape, minval=lo, maxval=hi)
     on = jax.random.bernoulli(keys[0], 0.7, (3,)).astype(jnp.float32)
-    t = jnp.arange(length) * dt
-    v0 = u(keys[1], *speed_range)
-    v1 = jnp.where(jax.random.bernoulli(keys[2], 0.5), u(keys[3], *speed_range), v0)
-    v = v0 + (v1 - v0) * _smoothstep((t - u(keys[4], 0.0, length * dt)) / u(keys[5], 2.0, 6.0))
+    v = _random_speed(keys[1:6], length, dt, speed_range)
     x = jnp.concatenate([jnp.zeros(1), jnp.cumsum(0.5 * (v[1:] + v[:-1]) * dt)])
 
     wavenumber = 2 * jnp.pi / u(keys[6], 25.0, 120.0)
