@@ -150,3 +150,13 @@ def test_validation_paths_cover_both_parametrisations(name, parametrisation):
     else:
         assert ratio.max() > 1.05 and ratio.min() < 0.95
     np.testing.assert_allclose(path.curve[0], path.rows[0, :2], atol=1.5)
+
+
+def test_graph_path_draws_are_independent():
+    """The lane changes of a graph path do not depend on its speed (each draw has its own key)."""
+    from transmpc_mjx.references import sample_graph_path
+
+    keys = jax.random.split(jax.random.PRNGKey(5), 400)
+    rows = np.asarray(jax.vmap(lambda k: sample_graph_path(k, 121, 0.1))(keys))
+    offset = rows[:, -1, 1] - rows[:, 0, 1]  # the lane changes' net height (0.47 correlated when they shared a key)
+    assert abs(np.corrcoef(rows[:, 0, 3], offset)[0, 1]) < 0.15

@@ -295,7 +295,7 @@ def sample_graph_path(key, length: int, dt: float, speed_range=(3.0, 8.0), max_c
     the speed column ``v`` ramps once between two values in ``speed_range``. The rows run ahead
     of ``v`` by the factor ``sqrt(1 + f'^2)``.
     """
-    keys = jax.random.split(key, 9)
+    keys = jax.random.split(key, 10)
     u = lambda k, lo, hi, shape=(): jax.random.uniform(k, shape, minval=lo, maxval=hi)
     on = jax.random.bernoulli(keys[0], 0.7, (3,)).astype(jnp.float32)
     v = _random_speed(keys[1:6], length, dt, speed_range)
@@ -306,7 +306,7 @@ def sample_graph_path(key, length: int, dt: float, speed_range=(3.0, 8.0), max_c
     phase = 2 * jnp.pi * jax.random.uniform(keys[8])
     y = on[0] * amplitude * jnp.sin(wavenumber * x + phase)
     dy = on[0] * amplitude * wavenumber * jnp.cos(wavenumber * x + phase)
-    lane = jax.random.uniform(jax.random.fold_in(key, 1), (2, 3))
+    lane = jax.random.uniform(keys[9], (2, 3))
     for i in range(2):
         span = 12.0 + 28.0 * lane[i, 1]
         height = jnp.clip(lane[i, 0] * 9.0 - 4.5, -2 * max_curvature * (span / jnp.pi) ** 2,
