@@ -31,7 +31,7 @@ from transmpc_mjx.deploy import fusion
 from transmpc_mjx.deploy.lowering import Graph, Tensor, i64, lower_jaxpr, prune
 from transmpc_mjx.deploy.transmpc_onnx import FORMAT, sidecar_path
 
-IR_VERSION = 10  # the newest that ONNX Runtime 1.17+ reads
+IR_VERSION = 10  # onnx 1.23 writes a newer IR by default, which onnxruntime 1.30 refuses to load
 # Units of the built-in plants' named quantities (the plant registry names them without units).
 UNITS = {"px": "m", "py": "m", "phi": "rad", "vx": "m/s", "vy": "m/s", "w": "rad/s", "v": "m/s",
          "ox_rel": "m", "oy_rel": "m", "r_obs": "m", "rx": "m", "ry": "m", "rphi": "rad", "rv": "m/s",
