@@ -8,8 +8,8 @@ IPOPT ("warm", the default) drives the plant along the sine path for each N, war
 its previous solution as in deployment (as ``python -m eval timing`` does), and every learned
 variant is timed on exactly the inputs IPOPT saw; "cold" forgets the warm start before each call
 on sampled problems. "controller" and "onnx" columns time the user's call (input checks,
-padding, device call, copy back); "raw" columns time the compiled function (ONNX Runtime: the
-session) alone. Medians, and the 99th percentile (``*_p99_us``) where the jitter matters.
+padding, device call, copy back); "raw" columns time the compiled function alone (ONNX Runtime:
+the graph's bound session call without the input checks). Medians, and the 99th percentile (``*_p99_us``) where the jitter matters.
 
     python benchmarks/cpu_latency.py --checkpoint checkpoints/vehicle-transmpc-paper --sweep ''
 """
@@ -125,7 +125,7 @@ def latency_rows(controller, exported, artifact, ipopt: str, horizons, repeats: 
         variants = {"controller": (controller, pairs),
                     "controller_raw": (lambda *a: jit_params(controller.params, *a), device),
                     "export": (exported, pairs), "export_raw": (exported.raw, device),
-                    "onnx_raw": (graph, [(s.astype(np.float32), r.astype(np.float32)) for s, r in pairs]),
+                    "onnx_raw": (graph, pairs),
                     **{name: (ctrl, pairs) for name, ctrl in onnx.items()}}
         for name, (fn, args) in variants.items():
             stats = timed(fn, args, repeats)

@@ -37,12 +37,12 @@ def _attention(module: nn.MultiHeadDotProductAttention, args, kwargs, mode: str)
     inputs = list(args) + [kwargs.get("inputs_k"), kwargs.get("inputs_v")][len(args) - 1:]
     query, keys, values = (inputs + [None, None])[:3]
     mask = kwargs.get("mask")
-    plain = (module.attention_fn is nn.dot_product_attention and not module.decode and not module.normalize_qk
+    standard = (module.attention_fn is nn.dot_product_attention and not module.decode and not module.normalize_qk
              and (module.dropout_rate == 0.0 or module.deterministic or kwargs.get("deterministic"))
              and module.use_bias and module.out_features is None and query.ndim == 2
              and all(v is None or v is query for v in (keys, values)) and kwargs.get("inputs_kv") is None
              and mask is not None and mask.shape == (1, query.shape[0], query.shape[0]))
-    if not plain:
+    if not standard:  # traced primitive by primitive instead
         return None
     p = module.variables["params"]
     weights = [p[name][leaf] for name in ("query", "key", "value", "out") for leaf in ("kernel", "bias")]

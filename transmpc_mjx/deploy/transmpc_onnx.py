@@ -86,10 +86,15 @@ def session_options(threads: int = 1, optimization: str = "all") -> ort.SessionO
 
 
 class Graph:
-    """One ONNX session and its sidecar: actions for the horizons it serves."""
+    """One ONNX session and its sidecar: actions for the horizons it serves.
+
+    A call copies the inputs into float32 buffers bound to the session once per N (I/O binding:
+    no per-call tensor allocation, a few microseconds less at batch 1), so one Graph serves one
+    call at a time, as a control loop makes them.
+    """
 
     def __init__(self, model: bytes, meta: dict, options: ort.SessionOptions):
-        self.meta = meta
+        self.meta, self._bound = meta, {}
         self.session = ort.InferenceSession(model, options, providers=["CPUExecutionProvider"])
         stored = self.session.get_modelmeta().custom_metadata_map
         for key in SIZES:
@@ -104,8 +109,26 @@ class Graph:
             raise ValueError(f"{meta['name']}: the graph's inputs {got} and its sidecar's {expected} "
                              f"do not match")
 
+    def _binding(self, horizon: int):
+        """(binding, state buffer, reference buffer, actions buffer) for ``horizon`` rows."""
+        if horizon not in self._bound:
+            buffers = {"state": np.zeros(self.meta["n_x"], np.float32),
+                       "reference": np.zeros((horizon, self.meta["n_ref"]), np.float32),
+                       "actions": np.zeros((horizon, self.meta["n_u"]), np.float32)}
+            binding = self.session.io_binding()
+            for name, buffer in buffers.items():
+                bind = binding.bind_output if name == "actions" else binding.bind_input
+                bind(name, "cpu", 0, np.float32, list(buffer.shape), buffer.ctypes.data)
+            self._bound[horizon] = (binding, buffers["state"], buffers["reference"], buffers["actions"])
+        return self._bound[horizon]
+
     def __call__(self, state: np.ndarray, reference: np.ndarray) -> np.ndarray:
-        return self.session.run(None, {"state": state, "reference": reference})[0]
+        """Actions (N, n_u) float64 for a checked state (n_x,) and reference (N, n_ref)."""
+        binding, state_buffer, reference_buffer, actions = self._binding(len(reference))
+        np.copyto(state_buffer, state)
+        np.copyto(reference_buffer, reference)
+        self.session.run_with_iobinding(binding)
+        return actions.astype(float)
 
 
 class OnnxController:
@@ -133,7 +156,7 @@ class OnnxController:
         state, reference = self.check(state, reference, self.meta, fixed)
         if not self.serves(len(reference)):
             raise ValueError(f"{self.name}: trained for horizons {self.horizons} only, got N = {len(reference)}")
-        return self.graphs[len(reference)](state.astype(np.float32), reference.astype(np.float32)).astype(float)
+        return self.graphs[len(reference)](state, reference)
 
 
 def sidecar_path(model_file) -> Path:
