@@ -95,6 +95,24 @@ def test_other_architectures_plants_and_attention_forms(name, sizes, attention):
     assert max(max_differences(ctrl, controller, problems).values()) < 1e-5
 
 
+def test_horizon_set_serves_each_n_from_its_members_graph():
+    """MPC-MLP's horizon set: one fixed-shape graph per member, its name and its refusals."""
+    from transmpc_mjx.controller import HorizonSet
+    from transmpc_mjx.deploy.runtime import onnx_controller
+
+    horizon_set = HorizonSet({n: perturbed_controller("mlp", d_embed=16, horizon=n) for n in (3, 5)}, name="mlp-set")
+    ctrl = onnx_controller(horizon_set)
+    assert ctrl.horizons == [3, 5] and ctrl.name == "mlp-set"
+    state, reference = np.array([0.0, 0.0, 0.1, 5.0, 0.0, 0.0]), np.ones((4, 4))
+    with pytest.raises(ValueError) as expected:
+        horizon_set(state, reference)
+    with pytest.raises(ValueError) as got:
+        ctrl(state, reference)
+    assert str(got.value) == str(expected.value)
+    problems = sample_problems(horizon_set.plant, 8, [3, 5], count=50, seed=3)
+    assert max(max_differences(ctrl, horizon_set, problems).values()) < 1e-5
+
+
 def test_sidecar_records_what_deployment_needs(exported):
     controller, folder = exported
     meta = json.loads((folder / "policy.onnx.json").read_text())

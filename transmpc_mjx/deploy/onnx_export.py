@@ -105,11 +105,13 @@ def policy_model(policy, params, horizon: int | None = None, attention: str = "f
     return model
 
 
-def sidecar(controller, model_bytes: bytes, horizons, fixed_shape: bool, attention: str, config: dict | None) -> dict:
-    """What a deployment needs to know beside the graph (read by :mod:`.transmpc_onnx`)."""
+def sidecar(controller, model_bytes: bytes, horizons, fixed_shape: bool, attention: str, config: dict | None,
+            name: str) -> dict:
+    """What a deployment needs to know beside the graph (read by :mod:`.transmpc_onnx`); ``name``
+    is the controller's (a horizon set's, for its members)."""
     plant, policy = controller.plant, controller.policy
     names = [*plant.state_names, *plant.reference_names, *plant.input_names]
-    return {"format": FORMAT, "name": controller.name, "policy": policy.name, "plant": plant.name,
+    return {"format": FORMAT, "name": name, "policy": policy.name, "plant": plant.name,
             "dynamics": plant.dynamics_kind, "dt": plant.dt, "n_x": plant.n_x, "n_ref": plant.n_ref,
             "n_u": plant.n_u, "n_max": controller.n_max, "horizons": [int(n) for n in horizons],
             "fixed_shape": fixed_shape, "state_names": list(plant.state_names),
@@ -135,10 +137,11 @@ def graphs_of(controller, per_horizon: bool = False, attention: str = "fused", c
         if fixed is None:
             model = policy_model(member.policy, member.params, attention=attention).SerializeToString()
             out.append(("policy.onnx", model, sidecar(member, model, range(1, member.n_max + 1), False, attention,
-                                                      config)))
+                                                      config, controller.name)))
         for n in [fixed] if fixed is not None else (range(1, member.n_max + 1) if per_horizon else []):
             model = policy_model(member.policy, member.params, horizon=n, attention=attention).SerializeToString()
-            out.append((f"policy_N{n:02d}.onnx", model, sidecar(member, model, [n], True, attention, config)))
+            out.append((f"policy_N{n:02d}.onnx", model, sidecar(member, model, [n], True, attention, config,
+                                                                 controller.name)))
     return out
 
 
