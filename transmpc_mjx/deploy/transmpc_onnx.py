@@ -64,7 +64,18 @@ def check_domain(state: np.ndarray, reference: np.ndarray, meta: dict) -> None:
 
 
 def validate(state, reference, meta: dict, fixed_horizon: int | None = None):
-    """:func:`check_inputs` and :func:`check_domain` for the graph described by ``meta``."""
+    """:func:`check_inputs` and :func:`check_domain` for the graph described by ``meta``.
+
+    Valid inputs take a quick path (shapes, and |value| <= limit, which NaN fails too: about
+    3 µs instead of 10); anything else runs the two checks for their messages.
+    """
+    state = np.asarray(state, dtype=float)
+    reference = np.asarray(reference, dtype=float)
+    domain = meta["input_domain"]
+    if (state.shape == (meta["n_x"],) and reference.ndim == 2 and reference.shape[1] == meta["n_ref"]
+            and 1 <= len(reference) <= meta["n_max"] and fixed_horizon in (None, len(reference))
+            and (np.abs(state) <= domain["state"]).all() and (np.abs(reference) <= domain["reference"]).all()):
+        return state, reference
     state, reference = check_inputs(state, reference, meta["n_x"], meta["n_ref"], meta["n_max"], fixed_horizon)
     check_domain(state, reference, meta)
     return state, reference
