@@ -98,13 +98,16 @@ def test_unknown_preset_and_policy_rejected():
 def test_training_logs_the_closed_loop_cost_on_the_validation_paths(tiny_run):
     from transmpc_mjx.closed_loop import N_STEPS, simulate_policy, tracking_metrics
     from transmpc_mjx.references import VALIDATION_PATHS, resolve_path
+    from transmpc_mjx.training.validation import ipopt_reference
 
     run_dir, result = tiny_run
     log = [json.loads(line) for line in (run_dir / "log.jsonl").read_text().splitlines()]
     labels = [f"{name}/N5" for name in VALIDATION_PATHS]  # the tiny preset's N_max 8 validates N = 5
+    ipopt = ipopt_reference("vehicle")
     for record in log:
-        assert all(np.isfinite(record[f"val_J/{label}"]) for label in labels)
-        assert record["val_ratio"] > 0 and record["val_ratio_max"] >= record["val_ratio"]
+        ratios = [record[f"val_J/{label}"] / ipopt[label.split("/")[0]]["5"] for label in labels]
+        np.testing.assert_allclose(record["val_ratio"], np.mean(ratios), rtol=1e-5)
+        np.testing.assert_allclose(record["val_ratio_max"], np.max(ratios), rtol=1e-5)
     assert log[-1]["val_ratio"] < log[0]["val_ratio"]
     # the logged J is the benchmark protocol's J of the final policy on that path
     plant, n_rows = result.policy.plant, N_STEPS + result.config.n_max + 1
@@ -112,3 +115,24 @@ def test_training_logs_the_closed_loop_cost_on_the_validation_paths(tiny_run):
     trajectory = simulate_policy(plant, result.policy, result.params, plant.reference_from_path(path, n_rows), 5)
     np.testing.assert_allclose(log[-1]["val_J/lane-change/N5"], tracking_metrics(plant, trajectory, path.curve)["J"],
                                rtol=1e-4)
+
+
+def test_task_options_shape_the_training_task():
+    from transmpc_mjx.plants import get_plant
+
+    keys = jax.random.split(jax.random.PRNGKey(0), 256)
+    def resets(plant):
+        tables = jax.vmap(lambda k: plant.sample_training_reference(k, 30))(keys)
+        starts = jax.vmap(plant.sample_initial_state)(keys, tables)
+        return np.asarray(starts[:, 0] - tables[:, 0, 0]), np.asarray(tables)
+    wide, _ = resets(get_plant("vehicle", task_options={"reset_spread": 1.0}))
+    narrow, tables = resets(get_plant("vehicle", task_options={"reset_spread": 0.2,
+                                                               "reference_family": {"arc_length": 0, "speed_mismatch": 0}}))
+    assert np.abs(wide).max() > 1.2 and np.abs(narrow).max() <= 0.3 + 1e-6
+    step = np.hypot(*np.moveaxis(np.diff(tables[..., :2], axis=1), -1, 0))
+    ahead = step / (0.5 * (tables[:, 1:, 3] + tables[:, :-1, 3]) * 0.1)
+    assert ahead.min() > 1 - 1e-3 and ahead.max() > 1.02  # graph paths only: never behind, ahead on curves
+    with pytest.raises(ValueError, match="takes no task options"):
+        get_plant("diffdrive-smooth", task_options={"reset_spread": 0.5})
+    with pytest.raises(ValueError, match="unknown reference family key"):
+        get_plant("vehicle", task_options={"reference_family": {"grpah": 1}})
