@@ -331,7 +331,9 @@ class ReferenceFamily:
       ``1 + e``, ``e ~ U[-mismatch, mismatch]`` per episode: a planner's speed profile above or
       below the path's.
 
-    ``speed_range`` (m/s) and ``max_curvature`` (1/m) bound every kind alike.
+    ``speed_range`` (m/s) bounds every kind's speed profile (the speed-mismatch column lies
+    within ``1 +- mismatch`` of it, and graph rows advance up to ``sqrt(1 + f'^2)`` faster);
+    ``max_curvature`` (1/m) bounds each curvature component (their sums may exceed it on graph paths).
     """
 
     arc_length: float = 1.0
