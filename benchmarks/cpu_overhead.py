@@ -14,6 +14,12 @@ N = N_max, in one process, median microseconds of:
   checks_pad     the host part of that call alone (checks, padding, casts)
   jit_closure_numpy  the closure on numpy inputs with the output copied back to numpy
   compute        XLA compute alone: K dependent applications in one ``lax.fori_loop``, / K
+  onnx           the ONNX Runtime controller of the standalone loader (transmpc_onnx): checks, bound
+                 session call, copy back
+  onnx_checks    its input checks alone
+  onnx_graph     its any-N graph alone (feature map, padding and mask inside), no checks
+  onnx_fixed_graph  the fixed-shape N = N_max graph alone (no padding or mask nodes)
+  onnx_empty     an ONNX Runtime session of one Identity node: the floor of one session call
 
 (each also as the minimum over the repeats: on a shared machine the least disturbed call)
 
@@ -102,6 +108,7 @@ def measure(d_embed: int, n_layers: int, n_max: int, n_heads: int, repeats: int,
     pairs = list(zip(states, references))
     device = [(jnp.asarray(s, jnp.float32), jnp.asarray(r, jnp.float32), jnp.int32(n_max)) for s, r in pairs]
     row = {"d_embed": d_embed, "n_layers": n_layers, "parameters": count_parameters(params)}
+    onnx_nodes = {}
     closure = lambda x, r, h: policy.apply(params, x, r, h)  # noqa: E731
     jit_closure = jax.jit(closure)
     # the pieces of the controller's wrapper: host checks and padding, numpy in and out
@@ -125,13 +132,43 @@ def measure(d_embed: int, n_layers: int, n_max: int, n_heads: int, repeats: int,
             exported = load_exported(export_policy(controller, Path(folder) / "p.jaxexport", platforms=("cpu",)))
         assert isinstance(exported, ExportedController)
         timed.update(jit_params=(lambda *a: jit_params(params, *a), device), aot=(aot, device),
-                     export_raw=(exported.raw, device))
+                     export_raw=(exported.raw, device), **onnx_variants(controller, pairs, onnx_nodes))
         np.testing.assert_array_equal(np.asarray(aot(*device[0])), np.asarray(jit_closure(*device[0])))
     for name, timing in interleaved(timed, repeats).items():
         row[f"{name}_us"], row[f"{name}_min_us"] = 1e6 * timing["median_s"], 1e6 * timing["min_s"]
     row["compute_us"] = 1e6 * compute_time(policy, params, device, repeats)
+    row.update(onnx_nodes)
     row["overhead_us"] = row["controller_us"] - row["compute_us"]
     return row
+
+
+def onnx_variants(controller, pairs, nodes: dict) -> dict:
+    """The ONNX Runtime entries of :func:`measure` (name -> (fn, arg sets)); fills ``nodes`` with
+    the node counts of the two graphs."""
+    import onnx
+    from onnx import helper
+
+    from transmpc_mjx.deploy import transmpc_onnx
+    from transmpc_mjx.deploy.onnx_export import graphs_of, policy_model, sidecar
+
+    options, n_max = transmpc_onnx.session_options(), controller.n_max
+    (_, model, meta), = graphs_of(controller)
+    fixed_model = policy_model(controller.policy, controller.params, horizon=n_max).SerializeToString()
+    fixed = transmpc_onnx.Graph(fixed_model, sidecar(controller, fixed_model, [n_max], True, "fused", None,
+                                                     controller.name), options)
+    graph = transmpc_onnx.Graph(model, meta, options)
+    ctrl = transmpc_onnx.assemble([graph])
+    nodes.update(onnx_graph_nodes=len(onnx.load_from_string(model).graph.node),
+                 onnx_fixed_graph_nodes=len(onnx.load_from_string(fixed_model).graph.node))
+    value = helper.make_tensor_value_info("x", onnx.TensorProto.FLOAT, [n_max, controller.plant.n_ref])
+    empty = helper.make_model(helper.make_graph([helper.make_node("Identity", ["x"], ["y"])], "empty", [value],
+                                                [helper.make_tensor_value_info("y", onnx.TensorProto.FLOAT, None)]),
+                              opset_imports=[helper.make_opsetid("", 20)], ir_version=10).SerializeToString()
+    session = transmpc_onnx.ort.InferenceSession(empty, options, providers=["CPUExecutionProvider"])
+    reference32 = pairs[0][1].astype(np.float32)
+    return {"onnx": (ctrl, pairs), "onnx_checks": (lambda s, r: transmpc_onnx.validate(s, r, meta), pairs),
+            "onnx_graph": (graph, pairs), "onnx_fixed_graph": (fixed, pairs),
+            "onnx_empty": (lambda: session.run(None, {"x": reference32}), [()])}
 
 
 def fresh(variant: str, sizes, n_max: int, n_heads: int, repeats: int) -> list[dict]:
@@ -170,6 +207,8 @@ def main() -> None:
                          "export_raw_us", "controller_us", "compute_us", "overhead_us"])
     c.print_table(rows, ["d_embed", "n_layers", "noop_min_us", "jit_closure_min_us", "checks_pad_us",
                          "jit_closure_numpy_us", "controller_min_us"])
+    c.print_table(rows, ["d_embed", "n_layers", "onnx_us", "onnx_min_us", "onnx_checks_us", "onnx_graph_us",
+                         "onnx_graph_nodes", "onnx_fixed_graph_us", "onnx_fixed_graph_nodes", "onnx_empty_us"])
     c.print_table(variants, ["variant", "d_embed", "n_layers", "noop_us", "jit_closure_us", "checks_pad_us",
                              "jit_closure_numpy_us", "controller_us",
                              "controller_min_us", "compute_us", "overhead_us", "error"])
