@@ -1,5 +1,8 @@
 """Deployable export: a trained policy as a serialized StableHLO artifact (``jax.export``).
 
+(It still needs JAX to run; an ONNX graph for ONNX Runtime, without JAX, is in
+:mod:`transmpc_mjx.deploy`.)
+
 ``export_policy(run_dir, "policy.jaxexport")`` bakes the parameters in as constants and writes two
 files: the artifact (inputs state (n_x,) float32, padded reference (n_max, n_ref) float32, horizon
 int32 scalar; output actions (n_max, n_u) float32) and a JSON sidecar ``<artifact>.json`` with the
