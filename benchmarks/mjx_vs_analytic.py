@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from transmpc_mjx.plants import get_plant
-from transmpc_mjx.plants.mjx_robots import V_MIN
+from transmpc_mjx.plants.mjx_robots import SUBSTEPS, V_MIN, make_vehicle_mjx
 from transmpc_mjx.plants.vehicle import IZ, KF, KR, LF, LR, MASS, T
 
 HORIZONS = (20, 170)
@@ -61,21 +61,21 @@ def scan_rollout(step, s0, actions):
     return jax.lax.scan(lambda s, u: (step(s, u), step(s, u)), s0, actions)[1]
 
 
-def compare(seeds: int) -> list[dict]:
-    mjx_plant, analytic = get_plant("vehicle", "mjx"), get_plant("vehicle")
+def compare(seeds: int, substeps: int) -> list[dict]:
+    mjx_plant, analytic = make_vehicle_mjx(n_substeps=substeps), get_plant("vehicle")
     x0 = np.array([0.0, 0.0, 0.0, 5.0, 0.0, 0.0])
-    mjx_roll = jax.jit(lambda a: jax.vmap(mjx_plant.observe)(scan_rollout(mjx_plant.step, mjx_plant.embed(jnp.asarray(x0, jnp.float32)), a)))
-    ge_roll = jax.jit(lambda a: scan_rollout(analytic.step, jnp.asarray(x0, jnp.float32), a))
+    s0 = mjx_plant.embed(jnp.asarray(x0))
+    mjx_roll = jax.jit(lambda a: jax.vmap(mjx_plant.observe)(scan_rollout(mjx_plant.step, s0, a)))
+    ge_roll = jax.jit(lambda a: scan_rollout(analytic.step, jnp.asarray(x0), a))
     rows = []
     for seed in range(seeds):
-        actions = smooth_inputs(seed, max(HORIZONS))
-        xs = {"mjx": np.asarray(mjx_roll(jnp.asarray(actions, jnp.float32)), float),
-              "ge": np.asarray(ge_roll(jnp.asarray(actions, jnp.float32)), float),
-              "ode": ode_rollout(x0, actions)}
+        actions = jnp.asarray(smooth_inputs(seed, max(HORIZONS)))
+        xs = {"mjx": np.asarray(mjx_roll(actions)), "ge": np.asarray(ge_roll(actions)),
+              "ode": ode_rollout(x0, np.asarray(actions))}
         for n in HORIZONS:
             for other in ("ge", "ode"):
                 diff = np.abs(xs["mjx"][:n] - xs[other][:n])
-                rows.append({"seed": seed, "N": n, "vs": other,
+                rows.append({"substeps": substeps, "seed": seed, "N": n, "vs": other,
                              "pos_max": float(np.hypot(diff[:, 0], diff[:, 1]).max()),
                              "pos_end": float(np.hypot(diff[-1, 0], diff[-1, 1])),
                              "phi": float(diff[:, 2].max()), "vx": float(diff[:, 3].max()),
@@ -86,19 +86,24 @@ def compare(seeds: int) -> list[dict]:
 def main() -> None:
     p = c.parser("mjx_vs_analytic", __doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=5)
+    p.add_argument("--substeps", type=int, nargs="+", default=[SUBSTEPS], help="MJX sub-steps per control step")
     args = c.parse(p, {"seeds": 1})
-    rows = compare(args.seeds)
+    with jax.enable_x64(True):
+        rows = [row for substeps in args.substeps for row in compare(args.seeds, substeps)]
     print(f"device: {jax.devices()[0].platform}")
     print("max |MJX - model| over the horizon (pos: planar distance, m; phi rad; vx, vy m/s; w rad/s)")
-    print(f"{'seed':>4} {'N':>4} {'vs':>4} {'pos_max':>8} {'pos_end':>8} {'phi':>7} {'vx':>7} {'vy':>7} {'w':>7}")
+    print(" ".join(f"{name:>{width}}" for name, width in zip(
+        ("sub", "seed", "N", "vs", "pos_max", "pos_end", "phi", "vx", "vy", "w"), (4, 4, 4, 4, 8, 8, 7, 7, 7, 7))))
     for r in rows:
-        print(f"{r['seed']:>4} {r['N']:>4} {r['vs']:>4} {r['pos_max']:8.4f} {r['pos_end']:8.4f} {r['phi']:7.4f} "
-              f"{r['vx']:7.4f} {r['vy']:7.4f} {r['w']:7.4f}")
-    for vs in ("ge", "ode"):
-        for n in HORIZONS:
-            sel = [r for r in rows if r["vs"] == vs and r["N"] == n]
-            print(f"mean over seeds, N = {n:3d}, vs {vs:3s}: pos_max {np.mean([r['pos_max'] for r in sel]):.4f} m, "
-                  f"phi {np.mean([r['phi'] for r in sel]):.4f} rad, vx {np.mean([r['vx'] for r in sel]):.4f} m/s")
+        print(f"{r['substeps']:>4} {r['seed']:>4} {r['N']:>4} {r['vs']:>4} {r['pos_max']:8.4f} {r['pos_end']:8.4f} "
+              f"{r['phi']:7.4f} {r['vx']:7.4f} {r['vy']:7.4f} {r['w']:7.4f}")
+    for substeps in args.substeps:
+        for vs in ("ge", "ode"):
+            for n in HORIZONS:
+                sel = [r for r in rows if r["substeps"] == substeps and r["vs"] == vs and r["N"] == n]
+                print(f"{substeps:2d} sub-steps, mean over seeds, N = {n:3d}, vs {vs:3s}: pos_max "
+                      f"{np.mean([r['pos_max'] for r in sel]):.4f} m, phi {np.mean([r['phi'] for r in sel]):.4f} rad, "
+                      f"vx {np.mean([r['vx'] for r in sel]):.4f} m/s")
     c.write_json(args.out, args, rows)
 
 

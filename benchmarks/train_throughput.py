@@ -12,6 +12,7 @@ import contextlib
 import fcntl
 import gzip
 import json
+import re
 import time
 from pathlib import Path
 
@@ -63,10 +64,15 @@ def phase_times(trainer, state, repeats: int, phases: set[str]) -> dict:
     return result
 
 
-def top_ops(trace_dir: str, count: int = 15) -> tuple[str, list[dict]]:
+HOST_WRAPPERS = ("ThunkExecutor", "while", "end:")  # XLA CPU events that span the ops inside them
+
+
+def top_ops(trace_dir: str, count: int | None = 15, by_kind: bool = False) -> tuple[str, list[dict]]:
     """(source, ops with the most total time) of a profile. Source: the device's "XLA Ops" lines if
     there are any (nested lines such as "XLA Modules" would count the same time twice), else the
-    GPU's stream lines (kernels), else every host event."""
+    GPU's stream lines (kernels), else every host event but XLA CPU's executor and loop wrappers.
+    ``count`` None: all of them. ``by_kind``: ops summed over their instances (the numeric suffix of
+    each name dropped), for programs such as a scan body of MJX made of thousands of small ops."""
     files = sorted(Path(trace_dir).rglob("*.trace.json.gz"))
     if not files:
         return f"no *.trace.json.gz under {trace_dir}", []
@@ -78,13 +84,18 @@ def top_ops(trace_dir: str, count: int = 15) -> tuple[str, list[dict]]:
     xla_ops = {k for k, name in lines.items() if name == "XLA Ops"}
     streams = {k for k, name in lines.items() if name.startswith("Stream") and "GPU" in processes.get(k[0], "")}
     source, chosen = ("XLA Ops", xla_ops) if xla_ops else ("GPU streams", streams) if streams else ("host", None)
-    totals = collections.Counter()
+    totals, counts = collections.Counter(), collections.Counter()
     for e in events:
-        if "dur" in e and not str(e.get("name", "")).startswith("$") \
-                and (chosen is None or (e.get("pid"), e.get("tid")) in chosen):
-            totals[e["name"]] += e["dur"]
+        name = str(e.get("name", ""))
+        if "dur" not in e or name.startswith("$") or (chosen is None and name.startswith(HOST_WRAPPERS)):
+            continue
+        if chosen is None or (e.get("pid"), e.get("tid")) in chosen:
+            name = re.sub(r"[._]\d+$", "", name) if by_kind else name
+            totals[name] += e["dur"]
+            counts[name] += 1
     total = sum(totals.values()) or 1.0
-    return source, [{"op": name[:70], "ms": us / 1e3, "share": us / total} for name, us in totals.most_common(count)]
+    return source, [{"op": name[:70], "ms": us / 1e3, "share": us / total, "count": counts[name]}
+                    for name, us in totals.most_common(count)]
 
 
 def main() -> None:
