@@ -1,5 +1,5 @@
 <!--
-  The SPEC §5 Autolabor-class differential-drive robot as a planar rigid body for MJX training.
+  The Autolabor-class differential-drive robot of docs/problem.md as a planar rigid body for MJX training.
 
   Body 726 x 617 x 273 mm (its diagonal, 953 mm, is the rotation diameter), total mass 50 kg,
   two drive wheels of 260 mm diameter on a 523 mm track, centred under the CoG, and two casters.

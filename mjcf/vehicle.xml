@@ -1,5 +1,5 @@
 <!--
-  The SPEC §1 passenger car as a planar rigid body for MJX training.
+  The passenger car of docs/problem.md (vehicle) as a planar rigid body for MJX training.
 
   Chassis: slide x, slide y, hinge yaw (world frame): qpos = [px, py, phi, steer_fl, steer_fr].
   Total mass 1412 kg and yaw inertia 1536.7 kg m^2 about the CoG, which sits on the yaw axis

@@ -1,4 +1,4 @@
-"""Run time (SPEC §4, the paper's Fig. 7): time per control sequence of learned controllers and IPOPT.
+"""Run time (docs/problem.md#metrics, the paper's Fig. 7): time per control sequence of learned controllers and IPOPT.
 
 For each horizon, IPOPT drives the vehicle along a benchmark path (so every solve is warm-started
 from the previous one, as in deployment) and each call is timed; the learned controllers are then

@@ -18,7 +18,7 @@ Force laws of the built-in robots (code in :mod:`transmpc_mjx.plants.mjx_robots`
   chassis y axis at its axle; a longitudinal force m * ax along the chassis x axis at the CoG.
   They are MuJoCo actuators: the slip terms use an affine gain on the axle site's lateral
   velocity with ctrl = 1 / max(vx, 1 m/s), the steering term a fixed gain kf with ctrl = -delta.
-  This is the continuous-time single-track model that Ge et al.'s discrete model (SPEC §1)
+  This is the continuous-time single-track model that Ge et al.'s discrete model (docs/problem.md#vehicle)
   discretises. The MJX plant differs from it by (a) discretisation: Ge takes one semi-implicit
   step of T = 0.1 s with vx frozen and positions advanced with the old velocities, MJX takes
   10 implicitfast sub-steps of 0.01 s; (b) rigid-body kinematics: MuJoCo keeps the rotating-frame
@@ -29,7 +29,7 @@ Force laws of the built-in robots (code in :mod:`transmpc_mjx.plants.mjx_robots`
 * Differential drive (``mjcf/diffdrive.xml``): two wheel velocity servos at the wheel contact
   points track v -/+ w * track / 2 with v, w the targets v_k + dv, w_k + dw, and a stiff lateral
   damper at the axle enforces rolling without side slip. The servos settle in ~10 ms, so one
-  control step reaches the analytic model's v' = v + dv, w' = w + dw (SPEC §5) to ~1e-3; the
+  control step reaches the analytic model's v' = v + dv, w' = w + dw (docs/problem.md#differential-drive-robot) to ~1e-3; the
   pose then follows the exact arc instead of the explicit-Euler update.
 """
 from __future__ import annotations

@@ -28,7 +28,7 @@ def _weld_steering(spec) -> None:
 
 
 def make_vehicle_mjx(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "vehicle.xml", **step_options) -> Plant:
-    """The SPEC §1 vehicle on MJX: s = [qpos, qvel] of ``vehicle.xml`` with the steering welded
+    """The vehicle of docs/problem.md on MJX: s = [qpos, qvel] of ``vehicle.xml`` with the steering welded
     (s = [px, py, phi, vx_world, vy_world, w]), x = [px, py, phi, vx, vy, w] with body-frame
     speeds, input [ax, delta]."""
     from transmpc_mjx.plants.vehicle import make_vehicle
@@ -54,7 +54,7 @@ def make_vehicle_mjx(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "vehicle.xml", *
 
 def make_diffdrive_mjx(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "diffdrive.xml",
                        variant: str = "diffdrive", **step_options) -> Plant:
-    """The SPEC §5 robot on MJX: s = [qpos, qvel, ox, oy, r_obs] with the obstacle static in the
+    """The robot of docs/problem.md on MJX: s = [qpos, qvel, ox, oy, r_obs] with the obstacle static in the
     world, x = [px, py, phi, v, w, ox-px, oy-py, r_obs] as in the analytic plant, input [dv, dw];
     ``variant`` picks the cost (``plants.diffdrive.VARIANTS``)."""
     from transmpc_mjx.plants.diffdrive import make_diffdrive
