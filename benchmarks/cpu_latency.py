@@ -30,6 +30,7 @@ import _common as c  # noqa: E402
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
+from transmpc_mjx.export import wall_time_us  # noqa: E402
 
 
 def raw_args(controller, pairs):
@@ -47,15 +48,8 @@ def ipopt_available() -> bool:
 
 
 def timed(fn, arg_sets, repeats: int, warmup: int = 3) -> dict:
-    """``{"median_us", "p99_us"}`` of ``fn(*args)`` cycling through ``arg_sets`` (result ready)."""
-    for i in range(warmup):
-        jax.block_until_ready(fn(*arg_sets[i % len(arg_sets)]))
-    times = []
-    for i in range(repeats):
-        start = time.perf_counter()
-        jax.block_until_ready(fn(*arg_sets[i % len(arg_sets)]))
-        times.append(time.perf_counter() - start)
-    return {"median_us": 1e6 * float(np.median(times)), "p99_us": 1e6 * float(np.percentile(times, 99))}
+    """``{"median_us", "p99_us"}`` of ``fn(*args)`` (:func:`transmpc_mjx.export.wall_time_us`)."""
+    return wall_time_us(fn, arg_sets, repeats, warmup)
 
 
 def ipopt_warm(plant, horizon: int, n_calls: int, path: str = "sine"):

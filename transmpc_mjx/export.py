@@ -148,8 +148,9 @@ def sample_problems(plant, n_max: int, horizons, count: int = 16, seed: int = 0)
     return problems
 
 
-def median_us(fn, arg_sets, repeats: int, warmup: int = 5) -> float:
-    """Median wall time of ``fn(*args)`` in microseconds (cycling through ``arg_sets``, result ready)."""
+def wall_time_us(fn, arg_sets, repeats: int, warmup: int = 5) -> dict:
+    """``{"median_us", "p99_us"}``: wall time of ``fn(*args)`` in microseconds, cycling through
+    ``arg_sets``, each result ready before the clock stops."""
     for i in range(warmup):
         jax.block_until_ready(fn(*arg_sets[i % len(arg_sets)]))
     times = []
@@ -157,7 +158,12 @@ def median_us(fn, arg_sets, repeats: int, warmup: int = 5) -> float:
         start = time.perf_counter()
         jax.block_until_ready(fn(*arg_sets[i % len(arg_sets)]))
         times.append(time.perf_counter() - start)
-    return 1e6 * float(np.median(times))
+    return {"median_us": 1e6 * float(np.median(times)), "p99_us": 1e6 * float(np.percentile(times, 99))}
+
+
+def median_us(fn, arg_sets, repeats: int, warmup: int = 5) -> float:
+    """Median of :func:`wall_time_us`."""
+    return wall_time_us(fn, arg_sets, repeats, warmup)["median_us"]
 
 
 def measure_latency(ctrl, problems: dict, repeats: int = 200, warmup: int = 5) -> dict:
