@@ -112,7 +112,7 @@ def test_mjx_matches_models_over_short_horizons(evaluated):
     """Tolerances, 2 s open loop (20 steps) from 5 m/s / 0.4 m/s:
 
     vehicle vs the continuous single-track ODE of the same tyre law (RK4, 1 ms): 1 cm and
-    0.03 m/s (MuJoCo's first-order implicit step on the stiff lateral dynamics; measured <= 5 mm
+    0.03 m/s (MuJoCo's first-order implicit step on the stiff lateral dynamics; measured <= 5.3 mm
     and 0.014 m/s); vs Ge's discrete model: 0.25 m and 0.06 m/s (Ge's 0.1 s semi-implicit step
     and its dropped vy*w term; measured <= 0.14 m and 0.045 m/s).
     diffdrive vs the kinematic model: 5 cm and 2e-3 m/s (the servos reach v + dv to ~1e-3 per
@@ -145,15 +145,14 @@ def test_vehicle_within_3_mm_of_the_single_track_ode(evaluated):
     under the five smooth input sequences of ``benchmarks/mjx_vs_analytic.py``, its largest
     distance from the continuous single-track ODE (RK4, 1 ms), averaged over the sequences, is
     below 3 mm in float64 (measured 2.8 mm with 10 sub-steps; 8 sub-steps give 3.6 mm)."""
-    distance = np.hypot(*(evaluated["states"][:N_MATCH, :, :2] - evaluated["ode"][..., :2]).transpose(2, 0, 1))
-    assert distance.max(axis=1).mean() < 0.003
+    error = evaluated["states"][:N_MATCH, :, :2] - evaluated["ode"][..., :2]
+    assert np.hypot(error[..., 0], error[..., 1]).max(axis=1).mean() < 0.003
 
 
 def test_jacobian_vjp_is_the_reverse_mode_derivative():
     """The forward-mode VJP wrapper on a cheap step (the analytic vehicle): its gradient equals
     plain reverse mode's, for the state and the input."""
-    analytic = get_plant("vehicle")
-    step = lambda s, u: analytic.step(s, u)
+    step = get_plant("vehicle").step
     weights = jnp.arange(1.0, 7.0)
     s0, u0 = jnp.asarray([0.3, -0.2, 0.1, 4.0, 0.2, 0.1]), jnp.asarray([0.4, 0.05])
     want = jax.grad(lambda s, u: weights @ step(s, u), argnums=(0, 1))(s0, u0)
@@ -170,7 +169,7 @@ def test_gradient_modes_agree(make, x0):
     """Every ``make_step`` gradient mode gives the same Jacobian of one MJX control step (float64,
     to 1e-9 relative): they differ in what is stored and recomputed, not in the derivative. The
     robot's wheel law reads the step's start state and its state carries the obstacle. Slow:
-    one compile per mode (about 1-2 minutes on 2 cores)."""
+    one compile per mode (about 40 s per robot on 2 idle cores)."""
     with jax.enable_x64(True):
         plants = {mode: make(gradient=mode) for mode in GRADIENTS}
         s0 = plants[GRADIENT].embed(jnp.asarray(x0))
