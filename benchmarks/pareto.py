@@ -53,6 +53,8 @@ def plot(points: list[dict], ipopt: dict, horizon: int, out: Path, title: str) -
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from transmpc_mjx.evaluation.plots import save_figure
+
     fig, ax = plt.subplots(figsize=(7, 4.5))
     on_front = set(front(points))
     for p in points:
@@ -79,8 +81,7 @@ def plot(points: list[dict], ipopt: dict, horizon: int, out: Path, title: str) -
     ax.legend(fontsize=8, loc="best")
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=130)
+    save_figure(fig, out, dpi=130)
     plt.close(fig)
     print(f"wrote {out}")
 

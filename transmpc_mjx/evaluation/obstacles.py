@@ -274,6 +274,8 @@ def plot_scenario(plant: Plant, scenario: Scenario, trajectories: dict[str, Traj
     import matplotlib.pyplot as plt
     from matplotlib.patches import Circle
 
+    from transmpc_mjx.evaluation.plots import save_figure
+
     fig = plt.figure(figsize=(10, 9), constrained_layout=True)
     grid = fig.add_gridspec(3, 2, height_ratios=[2.2, 1, 1])
     ax = fig.add_subplot(grid[0, :])
@@ -304,7 +306,7 @@ def plot_scenario(plant: Plant, scenario: Scenario, trajectories: dict[str, Traj
         a.axhline(bounds[col], color="r", ls="--", lw=1)
         a.axhline(-bounds[col], color="r", ls="--", lw=1)
         a.set(ylabel=label, xlabel="t [s]")
-    fig.savefig(file, dpi=110)
+    save_figure(fig, file, dpi=110)
     plt.close(fig)
 
 

@@ -1,6 +1,7 @@
 """Figures of the evaluation (paper Figs. 5-7), written as PNG files with matplotlib's Agg backend."""
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import matplotlib
@@ -12,16 +13,29 @@ from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 
+def save_figure(fig, file: Path, dpi: int = 120) -> Path:
+    """Write ``fig`` as a 256-colour palette PNG: a third of the size of matplotlib's RGBA file,
+    which keeps the committed figures small, with no visible change for line plots."""
+    from PIL import Image
+
+    file = Path(file)
+    file.parent.mkdir(parents=True, exist_ok=True)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=dpi)
+    buffer.seek(0)
+    Image.open(buffer).convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT).save(
+        file, "PNG", optimize=True)
+    return file
+
+
 def _save(fig, file: Path, integer_x: bool = False, rect=(0, 0, 1, 1)) -> Path:
     """Write ``fig`` as PNG (integer ticks on x for plots against N or a step index; ``rect``: the
     part of the figure the panels fill, the rest left to a figure legend)."""
     if integer_x:
         for ax in fig.axes:
             ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    file = Path(file)
-    file.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout(rect=rect)
-    fig.savefig(file, dpi=120)
+    file = save_figure(fig, file)
     plt.close(fig)
     return file
 
