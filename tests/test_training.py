@@ -19,6 +19,21 @@ def test_training_lowers_the_held_out_cost(tiny_run):
     assert sum(m.get("skipped", 0) for m in result.metrics) == 0
 
 
+def test_the_policy_is_the_moving_average_of_the_iterates(tiny_run):
+    from transmpc_mjx.training.loop import update_average
+
+    _, result = tiny_run
+    assert result.config.ema_decay > 0
+    state = result.state
+    for a, b in zip(jax.tree.leaves(result.params), jax.tree.leaves(state.average)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert any(not np.allclose(a, b) for a, b in zip(jax.tree.leaves(state.average), jax.tree.leaves(state.params)))
+    average, iterate = {"w": jnp.zeros(3)}, {"w": jnp.ones(3)}
+    np.testing.assert_allclose(update_average(average, iterate, 0, 0.99)["w"], 0.9)  # ramp: 1/10 kept at step 0
+    np.testing.assert_allclose(update_average(average, iterate, 10_000, 0.99)["w"], 0.01, rtol=1e-6)
+    np.testing.assert_array_equal(update_average(average, iterate, 10_000, 0.0)["w"], 1.0)  # 0: the iterate
+
+
 def test_run_folder_contents(tiny_run):
     run_dir, result = tiny_run
     assert (run_dir / "policy").is_dir() and (run_dir / "train_state").is_dir()
@@ -82,6 +97,7 @@ def test_nan_batch_is_skipped_not_applied(tiny_config):
     ({"batch_size": 0}, "batch_size must be >= 1"),
     ({"buffer_size": 4}, "buffer_size"),
     ({"bogus": 1}, "unknown config option"),
+    ({"ema_decay": 1.0}, "ema_decay"),
 ])
 def test_bad_configs_rejected(overrides, message):
     with pytest.raises(ValueError, match=message):

@@ -26,6 +26,11 @@ class TrainConfig:
       steps: learning iterations; each iteration is one sampling step of every environment
         followed by one gradient step.
       learning_rate / final_learning_rate: Adam step size, cosine-decayed to the final value.
+      ema_decay: the policy that is logged, validated and saved is an exponential moving average
+        of the iterates with this decay (Polyak averaging; the effective decay ramps up as
+        min(ema_decay, (1 + t) / (10 + t))). 0 keeps the last iterate. Averaging removes the
+        chunk-to-chunk jitter that minibatch gradient noise leaves in the final weights, which
+        the closed loop amplifies (docs/results.md).
       grad_clip: global gradient-norm clip.
       chunk: iterations compiled into one device call (the host logs and saves between chunks).
       checkpoint_every: iterations between checkpoints (a multiple of ``chunk``).
@@ -59,6 +64,7 @@ class TrainConfig:
     steps: int = 6000
     learning_rate: float = 1e-3
     final_learning_rate: float = 5e-5
+    ema_decay: float = 0.0
     grad_clip: float = 1.0
     chunk: int = 200
     checkpoint_every: int = 1000
@@ -85,6 +91,8 @@ class TrainConfig:
             problems.append(f"objective must be one of {OBJECTIVES}, got {self.objective!r}")
         if self.devices < 0:
             problems.append(f"devices must be >= 0 (0: all visible), got {self.devices}")
+        if not 0.0 <= self.ema_decay < 1.0:
+            problems.append(f"ema_decay must be in [0, 1), got {self.ema_decay}")
         if not self.learning_rate > 0:
             problems.append("learning_rate must be positive")
         if problems:
@@ -118,7 +126,7 @@ PRESETS: dict[str, dict] = {
     # A few seconds of compilation and training: for tests and CLI smoke runs.
     "tiny": {"model": {"d_embed": 16, "n_heads": 2, "d_ff": 16, "n_layers": 1}, "n_max": 8, "n_envs": 16,
              "episode_len": 20, "buffer_size": 2048, "batch_size": 64, "steps": 200, "chunk": 100,
-             "checkpoint_every": 100},
+             "checkpoint_every": 100, "ema_decay": 0.9},
 }
 
 

@@ -41,7 +41,8 @@ class Environments:
 
 @struct.dataclass
 class TrainState:
-    params: Any
+    params: Any          # the current iterate, which the optimiser updates
+    average: Any         # the policy: the moving average of the iterates (``TrainConfig.ema_decay``)
     opt_state: Any
     envs: Environments
     buffer: ReplayBuffer
@@ -53,6 +54,13 @@ def make_optimizer(config: TrainConfig) -> optax.GradientTransformation:
     schedule = optax.cosine_decay_schedule(config.learning_rate, config.steps,
                                            alpha=config.final_learning_rate / config.learning_rate)
     return optax.chain(optax.clip_by_global_norm(config.grad_clip), optax.adam(schedule))
+
+
+def update_average(average, params, step, decay: float):
+    """The moving average after iterate number ``step`` (0-based): its decay ramps up as
+    min(decay, (1 + step) / (10 + step)), so early iterates do not linger; decay 0 is the iterate."""
+    rate = jnp.minimum(decay, (1.0 + step) / (10.0 + step))
+    return jax.tree.map(lambda a, p: rate * a + (1.0 - rate) * p, average, params)
 
 
 def reference_window(table, t, n_max: int):
@@ -180,8 +188,8 @@ class Trainer:
         buffer = ReplayBuffer.empty(self.config.buffer_size, n_s, self.config.n_max, self.plant.n_ref)
         seed_envs = self._reset(k_fill, min(self.config.buffer_size, 8 * self.config.batch_size))
         buffer = buffer.add(seed_envs.states, self._windows(seed_envs))
-        state = TrainState(params=params, opt_state=self.optimizer.init(params), envs=envs, buffer=buffer,
-                           key=k_run, step=jnp.zeros((), jnp.int32))
+        state = TrainState(params=params, average=jax.tree.map(jnp.copy, params), opt_state=self.optimizer.init(params), envs=envs,
+                           buffer=buffer, key=k_run, step=jnp.zeros((), jnp.int32))
         return jax.device_put(state, self.shardings(state))
 
     def shardings(self, state: TrainState) -> TrainState:
@@ -191,18 +199,19 @@ class Trainer:
 
     def _iteration(self, state: TrainState, _):
         key, k_reset, k_learn = jax.random.split(state.key, 3)
-        envs, env_metrics = self._sample_phase(state.params, state.envs, k_reset)
+        envs, env_metrics = self._sample_phase(state.average, state.envs, k_reset)
         envs = jax.lax.with_sharding_constraint(envs, self.sharded)
         buffer = state.buffer.add(envs.states, self._windows(envs))
         params, opt_state, metrics = self._learn_phase(state.params, state.opt_state, buffer, k_learn)
         metrics.update(env_metrics)
-        return TrainState(params=params, opt_state=opt_state, envs=envs, buffer=buffer, key=key,
-                          step=state.step + 1), metrics
+        average = update_average(state.average, params, state.step, self.config.ema_decay)
+        return TrainState(params=params, average=average, opt_state=opt_state, envs=envs, buffer=buffer,
+                          key=key, step=state.step + 1), metrics
 
     def _run_chunk(self, state: TrainState):
         state, metrics = jax.lax.scan(self._iteration, state, None, length=self.config.chunk)
         summary = {k: jnp.mean(v) for k, v in metrics.items()}
         summary["loss_last"] = metrics["loss"][-1]
         summary["skipped"] = jnp.sum(metrics["skipped"])
-        summary.update(self.evaluate(state.params))
+        summary.update(self.evaluate(state.average))
         return state, summary

@@ -71,7 +71,7 @@ def train(config: TrainConfig, run_dir: str | Path | None = None, resume: bool =
     metrics: list[dict] = []
     out_of_time = False
     if int(state.step) == 0:
-        initial = {"step": 0, **{k: float(v) for k, v in jax.device_get(jax.jit(trainer.evaluate)(state.params)).items()}}
+        initial = {"step": 0, **{k: float(v) for k, v in jax.device_get(jax.jit(trainer.evaluate)(state.average)).items()}}
         metrics.append(initial)
         if run_dir is not None:
             run_folder.append_log(run_dir, initial)
@@ -101,8 +101,8 @@ def train(config: TrainConfig, run_dir: str | Path | None = None, resume: bool =
         if out_of_time:
             break
     if run_dir is not None and (int(state.step) == config.steps or out_of_time):
-        checkpoint.save_policy(run_dir, state.params)
+        checkpoint.save_policy(run_dir, state.average)
     if manager is not None:
         manager.close()
-    params = jax.device_get(state.params)
+    params = jax.device_get(state.average)
     return TrainResult(config=config, policy=policy, params=params, metrics=metrics, state=state)
