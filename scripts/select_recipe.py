@@ -3,12 +3,15 @@
     python scripts/select_recipe.py --runs /tmp/gpu_runs --jobs scripts/gpu_jobs_2026-12-16.txt --prefix abl-
 
 Waits until every ablation run of the job list (names ``<prefix><variant>-s<seed>``) has finished
-or was skipped, then scores each variant by the mean over its seeds of ``val_ratio`` in the last
-line of its training log (closed-loop J / IPOPT's J, averaged over the validation paths and
-horizons; an unfinished or non-finite run scores infinity). The lowest score wins, except that a
+or was skipped, then scores each variant by the mean over its seeds of a score read from the last
+line of its training log (an unfinished or non-finite run scores infinity): ``--score mean``,
+``val_ratio`` (closed-loop J / IPOPT's J averaged over the validation paths and horizons);
+``--score worst-long``, the largest J / IPOPT's J over the validation paths at N = 10, 15, 20
+(short horizons left out: their closed loop moves by several percent under a 0.5% input
+perturbation, docs/results.md). The lowest score wins, except that a
 variant trained for more iterations than the cheapest variant wins only if it beats the best
 cheapest-budget score by more than ``--budget-margin``. Writes ``recipe.json`` (scores, winner)
-and ``recipe.args`` (the winner's ``--set task=...`` argument) into ``--runs``.
+and ``recipe.args`` (the winner's ``--set FIELD=...`` arguments for each of ``--fields``) into ``--runs``.
 """
 from __future__ import annotations
 
@@ -29,14 +32,25 @@ def finished(runs: Path, name: str) -> bool:
     return (runs / name / "train.txt").is_file() or (runs / f"{name}.skipped").is_file()
 
 
-def run_score(run: Path) -> tuple[float, dict]:
-    """``(val_ratio of the last log line, config)``; infinity if the run did not finish."""
+IPOPT_J = Path(__file__).resolve().parents[1] / "transmpc_mjx" / "data" / "validation_ipopt.json"
+
+
+def worst_long(record: dict, plant: str) -> float:
+    """The largest closed-loop J / IPOPT's J over the validation paths at N = 10, 15, 20."""
+    reference = json.loads(IPOPT_J.read_text())[plant]["J"]
+    ratios = [value / reference[path][n] for key, value in record.items() if key.startswith("val_J/")
+              for path, n in [key[len("val_J/"):].rsplit("/N", 1)] if int(n) >= 10]
+    return max(ratios) if ratios else math.inf
+
+
+def run_score(run: Path, score: str = "mean") -> tuple[float, dict]:
+    """``(score of the last log line, config)``; infinity if the run did not finish."""
     try:
         config = json.loads((run / "config.json").read_text())
         last = json.loads((run / "log.jsonl").read_text().splitlines()[-1])
     except (OSError, IndexError, ValueError):
         return math.inf, {}
-    ratio = last.get("val_ratio", math.inf)
+    ratio = last.get("val_ratio", math.inf) if score == "mean" else worst_long(last, config["plant"])
     if last.get("stopped_early") or last.get("step") != config.get("steps") or not math.isfinite(ratio):
         return math.inf, config
     return ratio, config
@@ -56,6 +70,8 @@ def main() -> None:
     parser.add_argument("--prefix", default="abl-")
     parser.add_argument("--budget-margin", type=float, default=0.005)
     parser.add_argument("--timeout", type=float, default=1200.0, help="seconds to wait for the runs")
+    parser.add_argument("--score", choices=("mean", "worst-long"), default="mean")
+    parser.add_argument("--fields", default="task", help="comma-separated config fields the recipe carries")
     args = parser.parse_args()
     names = ablation_runs(args.jobs, args.prefix)
     started = time.time()
@@ -64,15 +80,17 @@ def main() -> None:
     by_variant: dict[str, list] = {}
     for name in names:
         variant = re.sub(r"-s\d+$", "", name[len(args.prefix):])
-        by_variant.setdefault(variant, []).append((name, *run_score(args.runs / name)))
+        by_variant.setdefault(variant, []).append((name, *run_score(args.runs / name, args.score)))
     scores = {v: sum(r[1] for r in runs) / len(runs) for v, runs in by_variant.items()}
     steps = {v: max(r[2].get("steps", 0) for r in runs) for v, runs in by_variant.items()}
     winner = choose(scores, steps, args.budget_margin)
-    task = next(r[2]["task"] for r in by_variant[winner] if r[2])
-    report = {"scores": scores, "steps": steps, "winner": winner, "task": task,
+    config = next(r[2] for r in by_variant[winner] if r[2])
+    recipe = {field: config[field] for field in args.fields.split(",")}
+    report = {"score": args.score, "scores": scores, "steps": steps, "winner": winner, "recipe": recipe,
               "runs": {v: {r[0]: r[1] for r in runs} for v, runs in by_variant.items()}}
     (args.runs / "recipe.json").write_text(json.dumps(report, indent=1) + "\n")
-    (args.runs / "recipe.args").write_text(f"--set task={json.dumps(task, separators=(',', ':'))}\n")
+    (args.runs / "recipe.args").write_text(
+        " ".join(f"--set {k}={json.dumps(v, separators=(',', ':'))}" for k, v in recipe.items()) + "\n")
     print(json.dumps(report, indent=1))
 
 
