@@ -9,7 +9,7 @@ V = sum_i l(x_{i+1}, r_{t+i+1}, u_i). One solver per horizon is built on first u
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -92,15 +92,26 @@ class IpoptMPC:
     """MPC by IPOPT with the controller call ``mpc(state, reference[N rows]) -> (N, n_u)``.
 
     ``last_stats`` describes the last call (status, success, iterations, solve time, objective);
-    ``solve_times`` and ``n_failures`` cover the calls since :meth:`reset`.
+    ``solve_times`` and ``n_failures`` cover the calls since :meth:`reset`. Subclasses pose the
+    NLP differently (:class:`transmpc_mjx.mpc.mjx_ipopt.MjxIpoptMPC`) by overriding
+    :meth:`_prepare`, :meth:`_solver` and :meth:`_pack`; warm start, guesses and failure handling
+    are shared.
     """
 
     def __init__(self, plant: Plant, n_max: int, options: IpoptOptions = IpoptOptions(), name: str = "ipopt"):
         self.plant, self.n_max, self.options, self.name = plant, n_max, options, name
-        self._f, self._l = symbolic_model(plant)
         self._solvers: dict = {}
         self._low, self._high = np.asarray(plant.u_low, float), np.asarray(plant.u_high, float)
+        self._prepare()
         self.reset()
+
+    def _prepare(self) -> None:
+        """Build what every horizon's NLP shares (here the CasADi model; raises if there is none)."""
+        self._f, self._l = symbolic_model(self.plant)
+
+    def with_options(self, **changes) -> "IpoptMPC":
+        """A fresh controller of the same kind and plant with some options replaced (``strict=False``)."""
+        return type(self)(self.plant, self.n_max, replace(self.options, **changes), name=self.name)
 
     def reset(self) -> None:
         """Forget the warm start and the counters (call between independent runs)."""
@@ -111,7 +122,8 @@ class IpoptMPC:
 
     # ------------------------------------------------------------------ NLP
     def _solver(self, horizon: int):
-        """The cached IPOPT solver of horizon N, its variable bounds and an N-step rollout."""
+        """The cached IPOPT solver of horizon N (parameters p = [state, reference rows]), its
+        variable bounds and an N-step rollout."""
         if horizon not in self._solvers:
             import casadi as ca
 
@@ -163,7 +175,7 @@ class IpoptMPC:
         """Optimal actions (N, n_u) and the solve statistics, without raising on failure."""
         state, reference = check_inputs(state, reference, self.plant.n_x, self.plant.n_ref, self.n_max)
         horizon = len(reference)
-        solver, lbw, ubw, _ = self._solver(horizon)
+        solver, lbw, ubw = self._solver(horizon)[:3]
         p = np.concatenate([state, reference.ravel()])
         best, iterations, start = None, 0, time.perf_counter()
         for w0 in self._guesses(state, horizon):
