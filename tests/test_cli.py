@@ -23,10 +23,12 @@ def imported(done, module: str) -> bool:
 
 
 @pytest.mark.parametrize("argv, expected", [
-    (["-m", "train", "--help"], ["vehicle, diffdrive, diffdrive-smooth", "cartpole", "transmpc, mlp, bigru",
-                                 "(default: vehicle)", "(default: transmpc)", "--overwrite"]),
-    (["-m", "eval", "closed-loop", "--help"], ["sine, dlc", "arc", "(default: ['sine', 'dlc'])",
-                                               "vehicle, diffdrive, diffdrive-smooth"]),
+    (["-m", "train", "--help"], ["vehicle, vehicle:mjx", "diffdrive-smooth:mjx", "cartpole", "transmpc, mlp, bigru",
+                                 "(default: vehicle", "(default: transmpc)", "--overwrite", "deprecated"]),
+    (["-m", "eval", "closed-loop", "--help"], ["sine, dlc", "arc", "(default: sine dlc)", "--draws",
+                                               "vehicle, vehicle:mjx, vehicle:contact, diffdrive", "deprecated"]),
+    (["-m", "eval", "plants"], ["| `vehicle:contact` | vehicle | contact |", "| `diffdrive-smooth:mjx` | diffdrive-smooth | mjx |",
+                                "| `cartpole` | spec examples/cartpole.toml | mjx |"]),
     (["-m", "eval", "export", "--help"], ["--platforms"]),
 ])
 def test_help_lists_choices_without_importing_jax(argv, expected):
@@ -38,10 +40,9 @@ def test_help_lists_choices_without_importing_jax(argv, expected):
 
 
 def test_the_catalogue_matches_the_registries():
-    from transmpc_mjx import list_plants, list_policies
+    from transmpc_mjx import list_policies
     from transmpc_mjx import references
 
-    assert sorted(catalog.PLANTS) == sorted({name for name, _ in list_plants()})
     assert sorted(catalog.POLICIES) == list_policies()
     assert catalog.PATHS == references.BUILTIN_PATHS and catalog.VALIDATION_PATHS == references.VALIDATION_PATHS
 
@@ -53,13 +54,13 @@ def test_mjx_imports_quietly():
 
 
 def test_example_specs_load_by_name():
-    from transmpc_mjx import get_plant
+    from transmpc_mjx.plants import resolve
 
-    assert get_plant("cartpole", "mjx").name == "cartpole"
+    assert resolve("cartpole").name == "cartpole" and resolve("cartpole:mjx").dynamics_kind == "mjx"
     with pytest.raises(ValueError, match="plant 'cartpole' is a plant spec .*use dynamics 'mjx'"):
-        get_plant("cartpole")
-    with pytest.raises(ValueError, match="example specs \\(mjx\\): cartpole"):
-        get_plant("boat")
+        resolve("cartpole:analytic")
+    with pytest.raises(ValueError, match="unknown plant 'boat'; known: vehicle, .*cartpole.*; or a plant spec"):
+        resolve("boat")
 
 
 def test_eval_refuses_horizons_beyond_n_max(tiny_run, tmp_path):

@@ -198,3 +198,70 @@ def test_cli_export_writes_artifacts_that_reproduce_the_controller(tiny_run, tmp
     result = json.loads((tmp_path / "export.json").read_text())
     assert result["max_abs_diff"]["policy.jaxexport"] == 0.0  # the controller's own XLA program: bit-exact
     assert result["max_abs_diff"]["policy_batch.jaxexport"] < 1e-5
+
+
+def test_a_task_without_an_accuracy_set_draws_one_from_its_own_distributions():
+    """diffdrive-smooth declares no state set: its states come from its reset distribution around
+    references from its training sampler, seeded."""
+    from transmpc_mjx.plants import diffdrive, resolve
+
+    robot = resolve("diffdrive-smooth")
+    assert robot.task.accuracy_set is None
+    states, references = accuracy_set(robot, n_states=16, seed=3, n_max=5)
+    again, _ = accuracy_set(robot, n_states=16, seed=3, n_max=5)
+    other, _ = accuracy_set(robot, n_states=16, seed=4, n_max=5)
+    assert states.shape == (16, 8) and references.shape == (16, 5, 4)
+    np.testing.assert_array_equal(states, again)
+    assert np.abs(states - other).max() > 0.1
+    assert np.all((references[..., 3] > 0.29) & (references[..., 3] < 0.51))  # the scaled family's speeds
+    # starts around r_0, one step (at most 0.05 m) before the first reference row r_1
+    assert np.all(np.abs(states[:, :2] - references[:, 0, :2]) <= max(diffdrive.START_SPREAD_FAR[:2]) + 0.05)
+    assert np.abs(states[:, :2] - references[:, 0, :2]).max() > max(diffdrive.START_SPREAD_NEAR[:2])
+
+
+def test_a_set_point_task_runs_on_drawn_references_not_paths():
+    from transmpc_mjx.evaluation.closed_loop_study import reference_runs
+    from transmpc_mjx.plants import resolve
+
+    cartpole = resolve("cartpole")
+    runs = reference_runs(cartpole, [], 12, draws=2, seed=5)
+    assert [label for label, _, _ in runs] == ["draw-0", "draw-1"] and all(curve is None for *_, curve in runs)
+    assert all(table.shape == (12, 1) for _, table, _ in runs)
+    np.testing.assert_array_equal(runs[0][1], reference_runs(cartpole, [], 12, draws=2, seed=5)[0][1])
+    assert runs[0][1][0, 0] != runs[1][1][0, 0]
+    with pytest.raises(ValueError, match="plant 'cartpole' tracks set-points, not paths \\(sine\\)"):
+        reference_runs(cartpole, ["sine"], 12)
+
+
+@pytest.fixture(scope="module")
+def cartpole_run(tmp_path_factory):
+    """The shipped cart-pole spec trained through MJX by the train CLI (tiny preset, one chunk)."""
+    from transmpc_mjx.cli.train import main as train_main
+
+    out = tmp_path_factory.mktemp("runs") / "cartpole-tiny"
+    assert train_main(["--plant", "cartpole", "--preset", "tiny", "--steps", "100", "--out", str(out),
+                       "--no-summary"]) == 0
+    return out
+
+
+def test_eval_all_runs_every_study_on_a_spec_plant(cartpole_run, tmp_path, capsys):
+    """``eval all --plant cartpole --checkpoint RUN --ipopt``: accuracy on states drawn from the
+    task, closed loop on drawn set-points, timing, with IPOPT on the MJX model itself."""
+    code, out, err = run_cli(capsys, "all", "--plant", "cartpole", "--checkpoint", cartpole_run, "--ipopt",
+                             "--states", 2, "--starts", 1, "--sweep-horizons", 3, "--horizons", 3, "--steps", 10,
+                             "--draws", 1, "--calls", 3, "--warmup", 1, "--batch-sizes", 2, "--no-cache",
+                             "--out", tmp_path)
+    assert code == 0, err
+    name = cartpole_run.name
+    accuracy = json.loads((tmp_path / "accuracy.json").read_text())
+    assert accuracy["plant"] == "cartpole" and accuracy["ipopt"]["3"]["failures"] == 0
+    assert np.isfinite(accuracy["controllers"][name]["3"]["cost_gap"]["mean"])
+    closed = json.loads((tmp_path / "closed_loop.json").read_text())
+    assert set(closed) == {name, "ipopt"} and set(closed["ipopt"]) == {"draw-0"}
+    ipopt, learned = closed["ipopt"]["draw-0"]["3"], closed[name]["draw-0"]["3"]
+    assert ipopt["solver_failures"] == 0 and ipopt["finite"] and learned["finite"]
+    assert ipopt["J"] < learned["J"]  # a policy after 100 iterations does not beat the optimiser
+    timing = json.loads((tmp_path / "timing.json").read_text())
+    assert timing["path"] == "draw-0" and timing["ratio"][name]["3"]["wall"] > 0
+    report = (tmp_path / "report.md").read_text()
+    assert "### Path `draw-0`" in report and "— |" in report  # dy and dist need a path: blank

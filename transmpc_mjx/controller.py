@@ -13,7 +13,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from transmpc_mjx.plants import get_plant
+from transmpc_mjx.plants import resolve
 from transmpc_mjx.policies import Policy, make_policy
 
 
@@ -140,7 +140,7 @@ def load_controller(path: str | Path, backend: str = "jax") -> Controller | Hori
         return HorizonSet(members, name=path.name)
     config = run_folder.load_config(path)
     try:
-        plant = get_plant(config.plant, config.dynamics)
+        plant = resolve(config.plant, config.dynamics)
         policy = make_policy(config.policy, plant, config.n_max, **config.model)
         template = jax.eval_shape(policy.init, jax.random.PRNGKey(0))
     except Exception as error:  # an edited config: unknown names, or sizes Flax cannot build

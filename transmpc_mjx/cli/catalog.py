@@ -1,20 +1,20 @@
 """The names the command lines offer, for ``--help`` without importing jax.
 
-The registries (``plants.list_plants``, ``policies.list_policies``, ``references``) stay the
-authority: arguments are checked there, and ``tests/test_cli.py`` checks that these lists
-match them. Example plant specs are read from the shipped folder itself.
+Plant names come from the one naming scheme itself (``plants.naming``, which imports no jax).
+The other registries (``policies.list_policies``, ``references``) stay the authority for their
+names: arguments are checked there, and ``tests/test_cli.py`` checks that these lists match them.
 """
-from transmpc_mjx.mjcf_files import example_specs
+from transmpc_mjx.plants import naming
 
-PLANTS = ("vehicle", "diffdrive", "diffdrive-smooth")  # each with "analytic" and "mjx" dynamics
 POLICIES = ("transmpc", "mlp", "bigru", "mamba", "ttt")
 PATHS = ("sine", "dlc")
 VALIDATION_PATHS = ("arc", "s-curve", "lane-change", "speed-ramp", "plan-mismatch")
 
 
-def plant_help() -> str:
-    return (f"a registered plant ({', '.join(PLANTS)}), a shipped example spec "
-            f"({', '.join(example_specs())}; --dynamics mjx) or a plant spec .toml file")
+def plant_help(kinds: tuple[str, ...] = naming.KINDS) -> str:
+    """The plant names on models of ``kinds``, for a --plant help."""
+    return (f"plant <task>[:<model>]: {', '.join(naming.list_names(kinds))}, or a plant spec .toml file "
+            "(python -m eval plants lists them)")
 
 
 def paths_help() -> str:

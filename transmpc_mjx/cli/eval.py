@@ -7,6 +7,7 @@ Sub-commands:
   all          the three studies and a report folder (report.md, JSON, CSV, PNG)
   obstacles    differential-drive obstacle avoidance against IPOPT (Fig. 9)
   export       deployable artifacts of trained policies (StableHLO or ONNX), checked against the controller
+  plants       every plant name: <task>[:<model>] (vehicle, vehicle:mjx, vehicle:contact, robot.toml, ...)
 
 Definitions of every metric and scenario: docs/problem.md.
 
@@ -30,8 +31,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
 
 IPOPT = "ipopt"
 BACKENDS = ("jax", "onnxruntime")
-CONTACT_SUFFIX = "-contact"
-MJX_SUFFIX = "-mjx"
+DEFAULT_PATHS = ("sine", "dlc")
 
 
 @dataclass(frozen=True)
@@ -39,6 +39,7 @@ class Subcommand:
     help: str
     add_arguments: Callable[[argparse.ArgumentParser], None]
     run: Callable[[argparse.Namespace, Path], str]  # writes into the folder, returns Markdown
+    writes: bool = True  # whether it writes an output folder (and takes --checkpoint, --plant, --out)
 
 
 def int_at_least(minimum: int):
@@ -74,40 +75,44 @@ def load_learned(specs, backend: str = "jax") -> dict:
 
 
 def resolve_plant(name: str | None, learned: dict, contact_ok: bool = False):
-    """``(plant, step_fn, model)``: the evaluation plant, its host step function (None unless a
-    contact twin) and the analytic plant IPOPT plans with.
+    """``(plant, planner)``: the plant the study simulates and the plant IPOPT plans on.
 
-    Default: the checkpoints' plant. ``<plant>-contact`` asks for the MuJoCo contact twin of
-    ``transmpc_mjx.plants.contact`` (closed loop and obstacles), ``<plant>-mjx`` for its MJX twin; IPOPT then
-    plans on ``<plant>``'s analytic model.
+    ``name`` is a plant name (``plants.naming``: ``vehicle:mjx``, ``diffdrive-smooth:contact``,
+    ``my_robot.toml``; the older ``vehicle-mjx`` / ``vehicle-contact`` are aliases); default: the
+    checkpoints' plant. Contact twins step on the host: only the closed-loop and obstacles
+    studies take them (``contact_ok``). Every checkpoint must control the plant's task.
     """
-    from transmpc_mjx.plants import get_plant
+    from transmpc_mjx.plants import parse, resolve
 
-    step_fn = None
-    if name is not None and name.endswith(CONTACT_SUFFIX):
-        if not contact_ok:
+    if name is not None:
+        if parse(name).kind == "contact" and not contact_ok:
             raise ValueError(f"plant {name!r}: contact twins are supported by the closed-loop and obstacles studies only")
-        try:
-            from transmpc_mjx.plants.contact import contact_twin
-        except ImportError as error:
-            raise ValueError(f"plant {name!r} needs transmpc_mjx.plants.contact.contact_twin, which is not "
-                             f"available ({error})") from None
-        plant, step_fn = contact_twin(name)
-        model = get_plant(name[: -len(CONTACT_SUFFIX)])
-    elif name is not None and name.endswith(MJX_SUFFIX):
-        model = get_plant(name[: -len(MJX_SUFFIX)])
-        plant = get_plant(name[: -len(MJX_SUFFIX)], "mjx")
-    elif name is not None:
-        plant = model = get_plant(name)
+        plant = resolve(name)
     elif learned:
-        plant = model = next(iter(learned.values())).plant
+        plant = next(iter(learned.values())).plant
     else:
-        plant = model = get_plant("vehicle")
+        plant = resolve("vehicle")
     for controller_name, controller in learned.items():
-        if controller.plant.name != model.name:
+        if controller.plant.name != plant.name:
             raise ValueError(f"checkpoint {controller_name!r} controls plant {controller.plant.name!r}, "
-                             f"not {model.name!r}")
-    return plant, step_fn, model
+                             f"not {plant.name!r}")
+    return plant, planning_plant(plant)
+
+
+def planning_plant(plant):
+    """The plant IPOPT plans on: the task on its analytic model where it has one (CasADi
+    differentiates it exactly), else ``plant`` itself."""
+    from transmpc_mjx.plants import resolve
+    from transmpc_mjx.plants.naming import kinds_of
+
+    if plant.dynamics_kind != "analytic" and "analytic" in kinds_of(plant.name):
+        return resolve(plant.name)
+    return plant
+
+
+def host_step(plant):
+    """The host step function of a plant that steps outside JAX (a contact twin), else None."""
+    return plant.step if plant.dynamics_kind == "contact" else None
 
 
 def _learned_or_fail(args) -> dict:
@@ -133,7 +138,7 @@ def run_accuracy(args, out: Path) -> str:
     from transmpc_mjx.mpc import IpoptOptions
 
     learned = _learned_or_fail(args)
-    plant, _, _ = resolve_plant(args.plant, learned)
+    plant, _ = resolve_plant(args.plant, learned)
     result = study(plant, learned, _sweep(args, learned), n_states=args.states, seed=args.seed,
                    options=IpoptOptions.tight(args.starts), cache_dir=None if args.no_cache else args.cache)
     return write_accuracy(result, out)
@@ -142,16 +147,18 @@ def run_accuracy(args, out: Path) -> str:
 def run_closed_loop(args, out: Path) -> str:
     from transmpc_mjx.evaluation.closed_loop_study import run_closed_loop as study
     from transmpc_mjx.evaluation.report import write_closed_loop
-    from transmpc_mjx.mpc import IpoptMPC
+    from transmpc_mjx.mpc import ipopt_for
 
     learned = load_learned(args.checkpoint, args.backend)
-    plant, step_fn, model = resolve_plant(args.plant, learned, contact_ok=True)
+    plant, planner = resolve_plant(args.plant, learned, contact_ok=True)
     controllers = dict(learned)
     if args.ipopt or IPOPT in args.checkpoint:
-        controllers[IPOPT] = IpoptMPC(model, max(args.horizons))
+        controllers[IPOPT] = ipopt_for(planner, max(args.horizons))
     if not controllers:
         raise ValueError("no controller to evaluate: give --checkpoint run folders and/or --ipopt")
-    metrics, trajectories = study(plant, controllers, args.paths, args.horizons, n_steps=args.steps, step_fn=step_fn)
+    paths = args.paths if args.paths is not None else (DEFAULT_PATHS if plant.task.tracks_paths else [])
+    metrics, trajectories = study(plant, controllers, paths, args.horizons, n_steps=args.steps,
+                                  step_fn=host_step(plant), draws=args.draws, seed=args.draw_seed)
     return write_closed_loop(plant, metrics, trajectories, out)
 
 
@@ -165,7 +172,7 @@ def run_timing(args, out: Path) -> str:
         learned.update({name + suffix: c for name, c in load_learned(args.checkpoint, backend).items()})
     if not learned:
         raise ValueError(f"{args.command} needs at least one --checkpoint run folder")
-    plant, _, _ = resolve_plant(args.plant, learned)
+    plant, _ = resolve_plant(args.plant, learned)
     result = study(plant, learned, _sweep(args, learned), n_calls=args.calls, n_warmup=args.warmup,
                    batch_sizes=args.batch_sizes)
     return write_timing(result, out)
@@ -191,8 +198,12 @@ def _accuracy_arguments(p):
 
 def _closed_loop_arguments(p):
     p.add_argument("--ipopt", action="store_true", help="also run IPOPT MPC (or list 'ipopt' in --checkpoint)")
-    p.add_argument("--paths", nargs="+", default=["sine", "dlc"],
-                   help=catalog.paths_help() + " (default: %(default)s)")
+    p.add_argument("--paths", nargs="+",
+                   help=catalog.paths_help() + f" (default: {' '.join(DEFAULT_PATHS)}); a set-point task has no "
+                   "paths: it runs --draws references drawn from its task")
+    p.add_argument("--draws", type=positive_int, default=2,
+                   help="set-point tasks: references drawn from the task's sampler (default: %(default)s)")
+    p.add_argument("--draw-seed", type=int, default=0, help="set-point tasks: seed of the drawn references")
     p.add_argument("--horizons", dest="horizons", type=positive_int, nargs="+", default=[5, 10, 15, 20],
                    help="closed-loop horizons N (default: %(default)s)")
     p.add_argument("--steps", type=positive_int, default=170, help="closed-loop steps (default: %(default)s, docs/problem.md#metrics)")
@@ -217,26 +228,26 @@ def _sweep_argument(p, flag="--horizons"):
 # ------------------------------------------------------------------------------------- obstacles
 def run_obstacles(args, out: Path) -> str:
     from transmpc_mjx.evaluation import obstacles as study
-    from transmpc_mjx.mpc import IpoptMPC, IpoptOptions
+    from transmpc_mjx.mpc import IpoptOptions, ipopt_for
 
     name = simulator = None  # a twin moves the robot; costs, metrics and IPOPT stay analytic
     if args.plant:  # the study itself checks the checkpoints against the plant
-        simulator, _, model = resolve_plant(args.plant, {}, contact_ok=True)
-        name = model.name
+        simulator, _ = resolve_plant(args.plant, {}, contact_ok=True)
+        name = simulator.name
     controllers = dict(load_learned(args.checkpoint))
     if len(args.paths) != len(args.obstacles):
         raise ValueError(f"--paths and --obstacles pair up: got {len(args.paths)} path and "
                          f"{len(args.obstacles)} obstacle file(s)")
     plant = study.study_plant(controllers, name)
     if args.ipopt or IPOPT in args.checkpoint:
-        controllers[IPOPT] = IpoptMPC(plant, args.horizon, IpoptOptions(n_starts=args.starts))
+        controllers[IPOPT] = ipopt_for(plant, args.horizon, IpoptOptions(n_starts=args.starts))
     if not controllers:
         raise ValueError("no controller to evaluate: give --checkpoint run folders and/or --ipopt")
     n_rows = args.steps + max([args.horizon, *(getattr(c, "n_max", 0) for c in controllers.values())]) + 1
     n_seeded = args.scenarios if args.scenarios is not None else (0 if args.paths else 100)
     max_offset = study.MAX_OFFSET if args.max_offset is None else args.max_offset
-    scenarios = study.make_scenarios(n_seeded, args.seed, args.steps, n_rows, max_offset) + [
-        study.load_scenario(p, o, n_rows) for p, o in zip(args.paths, args.obstacles)]
+    scenarios = study.make_scenarios(n_seeded, args.seed, args.steps, n_rows, max_offset, plant.task) + [
+        study.load_scenario(p, o, n_rows, plant.task) for p, o in zip(args.paths, args.obstacles)]
     if not scenarios:
         raise ValueError("no scenario: --scenarios 0 and no --paths/--obstacles")
     result = study.run_obstacle_study(controllers, seed=args.seed, out_dir=out, horizon=args.horizon,
@@ -297,6 +308,21 @@ def _export_arguments(p):
     p.add_argument("--platforms", help="comma-separated backends, e.g. cpu,cuda (default: export.DEFAULT_PLATFORMS)")
 
 
+# ------------------------------------------------------------------------------------------ plants
+def run_plants(args, out: Path) -> str:
+    """Every plant name with its task and model kind (nothing is built: names only)."""
+    from transmpc_mjx.mjcf_files import example_specs
+    from transmpc_mjx.plants.naming import list_names, parse
+
+    lines = ["| plant | task | model |", "| --- | --- | --- |"]
+    for name in list_names():
+        ref = parse(name)
+        spec = example_specs().get(ref.task)
+        task = f"spec {spec.parent.name}/{spec.name}" if spec else ref.task
+        lines.append(f"| `{name}` | {task} | {ref.kind} |")
+    return "\n".join(lines + ["", "and any plant spec file: `--plant path/to/robot.toml` (model: mjx)"])
+
+
 SUBCOMMANDS: dict[str, Subcommand] = {
     "accuracy": Subcommand("open-loop accuracy against IPOPT (Fig. 5)",
                            lambda p: (_sweep_argument(p), _accuracy_arguments(p)), run_accuracy),
@@ -310,6 +336,7 @@ SUBCOMMANDS: dict[str, Subcommand] = {
     "export": Subcommand("deployable StableHLO or ONNX artifacts of trained policies", _export_arguments, run_export),
     "obstacles": Subcommand("differential-drive obstacle avoidance against IPOPT (Fig. 9)",
                             _obstacles_arguments, run_obstacles),
+    "plants": Subcommand("list every plant name (task and model)", lambda p: None, run_plants, writes=False),
 }
 
 
@@ -319,10 +346,12 @@ def build_parser(prog: str = "transmpc-eval") -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True)
     for name, command in SUBCOMMANDS.items():
         p = commands.add_parser(name, help=command.help, description=command.help)
+        if not command.writes:
+            continue
         p.add_argument("--checkpoint", nargs="+", default=[], metavar="RUN",
                        help="run folders of learned controllers (and/or 'ipopt')")
-        p.add_argument("--plant", help=f"plant: {', '.join(catalog.PLANTS)} (default: the checkpoints'); "
-                                       f"'<plant>-mjx' for its MJX twin, '<plant>-contact' for MuJoCo contact")
+        p.add_argument("--plant", help=f"{catalog.plant_help()} (default: the checkpoints'); "
+                                       "the older '<plant>-mjx' / '<plant>-contact' still work (deprecated)")
         p.add_argument("--out", type=Path, help=f"output folder (default runs/eval/{name})")
         command.add_arguments(p)
     return parser
@@ -334,7 +363,7 @@ def main(argv=None, prog: str = "transmpc-eval") -> int:
     parser = build_parser(prog)
     args = parser.parse_args(argv)
     args.command_line = shlex.join([*parser.prog.split(), *argv])
-    out = args.out or Path("runs/eval") / args.command
+    out = getattr(args, "out", None) or Path("runs/eval") / args.command
     from transmpc_mjx.mpc import IpoptFailure
 
     try:
@@ -343,7 +372,8 @@ def main(argv=None, prog: str = "transmpc-eval") -> int:
         print(f"error: {error}", file=sys.stderr)
         return 2
     print(text)
-    print(f"\nwritten to {out}/")
+    if SUBCOMMANDS[args.command].writes:
+        print(f"\nwritten to {out}/")
     return 0
 
 

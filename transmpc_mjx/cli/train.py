@@ -12,18 +12,17 @@ import sys
 from pathlib import Path
 
 from transmpc_mjx.cli import catalog, compile_times
+from transmpc_mjx.plants import naming
 from transmpc_mjx.training import run_folder
 from transmpc_mjx.training.config import PRESETS, TrainConfig, parse_overrides, preset_config
 from transmpc_mjx.training.horizon_set import member_config, member_folder
 
-DYNAMICS = ("analytic", "mjx")
-
-
 def parse_args(argv=None, prog: str = "transmpc-train") -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
-    parser.add_argument("--dynamics", choices=DYNAMICS, default="analytic",
-                        help="model to back-propagate the MPC cost through (default: %(default)s)")
-    parser.add_argument("--plant", default="vehicle", help=catalog.plant_help() + " (default: %(default)s)")
+    parser.add_argument("--plant", default="vehicle", help=catalog.plant_help(naming.TRAINABLE_KINDS) + "; the model is the one the MPC "
+                        "cost is back-propagated through (default: %(default)s, the analytic vehicle)")
+    parser.add_argument("--dynamics", choices=naming.TRAINABLE_KINDS,
+                        help="deprecated spelling of the model: --plant vehicle --dynamics mjx is --plant vehicle:mjx")
     parser.add_argument("--policy", default="transmpc",
                         help=f"policy architecture: {', '.join(catalog.POLICIES)} (default: %(default)s)")
     parser.add_argument("--preset", default="default", choices=sorted(PRESETS),
@@ -48,7 +47,12 @@ def parse_args(argv=None, prog: str = "transmpc-train") -> argparse.Namespace:
 
 
 def make_config(args) -> TrainConfig:
-    overrides = {"plant": args.plant, "policy": args.policy, "dynamics": args.dynamics,
+    """The run's config; the plant name is stored as its task and model kind (``plant``, ``dynamics``)."""
+    ref = naming.parse(args.plant, args.dynamics)
+    if ref.kind not in naming.TRAINABLE_KINDS:
+        raise ValueError(f"plant {args.plant!r}: a {ref.kind} model steps on the host and cannot be trained through; "
+                         f"train on one of {', '.join(naming.TRAINABLE_KINDS)} (eval takes {ref.kind} models)")
+    overrides = {"plant": ref.task, "policy": args.policy, "dynamics": ref.kind,
                  "steps": args.steps, "seed": args.seed, **parse_overrides(args.set)}
     base = preset_config(args.preset)
     steps = overrides["steps"] or base.steps
@@ -157,7 +161,7 @@ def main(argv=None, prog: str = "transmpc-train") -> int:
         from transmpc_mjx.training import train
         from transmpc_mjx.training.horizon_set import train_horizon_set
 
-        plant = plants.get_plant(config.plant, config.dynamics)
+        plant = plants.resolve(config.plant, config.dynamics)
         policy = policies.make_policy(config.policy, plant, config.n_max, **config.model)
         if args.horizons and policy.fixed_horizon is None:
             raise ValueError(f"--horizons is for fixed-horizon policies (mlp); {config.policy!r} serves every "

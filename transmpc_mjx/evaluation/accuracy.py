@@ -1,9 +1,16 @@
 """Open-loop accuracy (docs/problem.md#metrics): a learned controller's action sequences against IPOPT's optima.
 
+The test states are the task's (``Task.accuracy_set``: for the vehicle, the set of
+docs/problem.md#metrics); a task without one gets states drawn from its own reset distribution,
+each with a reference drawn from its own training sampler (:func:`drawn_set`, seeded). IPOPT
+plans on the plant's own model (``mpc.ipopt_for``: CasADi on analytic dynamics, else MJX physics
+through JAX).
+
 IPOPT optima are expensive (several tight solves per state and horizon) and depend only on the
-problem, so they are cached on disk under a key that hashes everything defining the problem:
-the plant's symbolic dynamics and cost (which carry every model constant), the input box, the
-horizon, the state set and the solver options.
+problem, so for analytic plants they are cached on disk under a key that hashes everything
+defining the problem: the plant's symbolic dynamics and cost (which carry every model constant),
+the input box, the horizon, the state set and the solver options. Optima on physics models are
+not cached: no such key covers an MJCF file and its force law.
 """
 from __future__ import annotations
 
@@ -17,42 +24,34 @@ import jax.numpy as jnp
 import numpy as np
 from tqdm import tqdm
 
-from transmpc_mjx.mpc import IpoptMPC, IpoptOptions, horizon_cost, symbolic_model
-from transmpc_mjx.plants.base import Plant
-from transmpc_mjx.references import builtin_rows
+from transmpc_mjx.cost import rollout_cost
+from transmpc_mjx.mpc import IpoptOptions, horizon_cost, ipopt_for, symbolic_model
+from transmpc_mjx.plants.base import Plant, Task
 
 DEFAULT_CACHE = Path(".cache/ipopt")
 
 
-def _vehicle_set(rng: np.random.Generator, n: int, n_max: int, dt: float):
-    t0 = rng.uniform(0.0, 20.0, n)
-    dpx, dpy = rng.uniform(-1.0, 1.0, n), rng.uniform(-1.0, 1.0, n)
-    dphi, vx = rng.uniform(-0.3, 0.3, n), rng.uniform(3.0, 7.0, n)
-    vy, w = rng.uniform(-0.3, 0.3, n), rng.uniform(-0.3, 0.3, n)
-    r0 = builtin_rows("sine", t0)
-    states = np.stack([r0[:, 0] + dpx, r0[:, 1] + dpy, r0[:, 2] + dphi, vx, vy, w], axis=1)
-    times = t0[:, None] + dt * np.arange(1, n_max + 1)[None]
-    references = builtin_rows("sine", times.ravel()).reshape(n, n_max, -1)
-    return states, references
-
-
-_STATE_SETS = {"vehicle": _vehicle_set}
+def drawn_set(task: Task, n: int, seed: int, n_max: int):
+    """``n`` states drawn from the task's reset distribution with their references: episode i
+    draws its reference table r_0 .. r_{n_max} from ``task.sample_training_reference`` with the
+    i-th key of ``PRNGKey(seed)``'s first split and its state from ``task.sample_initial_state``
+    (given that table) with the i-th key of the second; its references are r_1 .. r_{n_max}."""
+    reference_keys, state_keys = (jax.random.split(key, n) for key in jax.random.split(jax.random.PRNGKey(seed)))
+    tables = jax.vmap(lambda key: task.sample_training_reference(key, n_max + 1))(reference_keys)
+    states = jax.vmap(task.sample_initial_state)(state_keys, tables)
+    return np.asarray(states, np.float64), np.asarray(tables[:, 1:], np.float64)
 
 
 def accuracy_set(plant: Plant, n_states: int = 200, seed: int = 0, n_max: int = 20):
-    """The open-loop test states (n, n_x) and their reference rows r(t0 + (i+1) T), (n, n_max, n_ref).
-
-    For the vehicle exactly the set of docs/problem.md#metrics: ``default_rng(seed)``, vectors of ``n_states`` drawn in the
-    order t0, dpx, dpy, dphi, vx, vy, w.
-    """
-    if plant.name not in _STATE_SETS:
-        raise ValueError(f"no open-loop accuracy state set is defined for plant {plant.name!r} "
-                         f"(defined for: {', '.join(_STATE_SETS)})")
-    return _STATE_SETS[plant.name](np.random.default_rng(seed), n_states, n_max, plant.dt)
+    """The open-loop test states (n, n_x) and their reference rows r_1 .. r_{n_max}, (n, n_max, n_ref):
+    the task's own set drawn from ``default_rng(seed)``, else :func:`drawn_set`."""
+    if plant.task.accuracy_set is not None:
+        return plant.task.accuracy_set(np.random.default_rng(seed), n_states, n_max)
+    return drawn_set(plant.task, n_states, seed, n_max)
 
 
 def problem_key(plant: Plant, states, references, horizon: int, options: IpoptOptions) -> str:
-    """A hash of every input that determines the IPOPT optima of one horizon."""
+    """A hash of every input that determines the IPOPT optima of one horizon (analytic plants)."""
     f, l = symbolic_model(plant)
     digest = hashlib.sha256()
     for part in (plant.name, f.serialize(), l.serialize(), inspect.getsource(plant.dynamics),
@@ -68,15 +67,15 @@ def ipopt_optima(plant: Plant, states, references, horizon: int, options: IpoptO
     """IPOPT's optimal sequences for every state at horizon N, read from or written to the cache.
 
     Returns arrays ``U`` (n, N, n_u), ``V`` (n,), ``success`` (n,), ``iterations`` (n,),
-    ``solve_time`` (n,) and ``cached`` (whether they came from disk).
+    ``solve_time`` (n,) and ``cached`` (whether they came from disk; never for physics plants).
     """
     path = None
-    if cache_dir is not None:
+    if cache_dir is not None and plant.dynamics is not None:
         path = Path(cache_dir) / f"{plant.name}-N{horizon}-{problem_key(plant, states, references, horizon, options)}.npz"
         if path.is_file():
             with np.load(path) as data:
                 return {**{k: data[k] for k in data.files}, "cached": True}
-    mpc = IpoptMPC(plant, horizon, options)
+    mpc = ipopt_for(plant, horizon, options)
     solved = [mpc.solve(x, r[:horizon]) for x, r in
               tqdm(list(zip(states, references)), desc=f"IPOPT optima N={horizon}", leave=False, disable=not progress)]
     result = {"U": np.stack([u for u, _ in solved]),
@@ -116,6 +115,22 @@ def _spread(values, axis=None) -> dict:
             "p95": np.percentile(values, 95, axis=axis).tolist()}
 
 
+def sequence_costs(plant: Plant, states, actions, references, horizon: int) -> np.ndarray:
+    """V(x_0, U, N) of each action sequence (n, N, n_u) from its state: CasADi on an analytic model
+    (float64, IPOPT's own evaluation), else JAX through the plant's step (``cost.rollout_cost``)."""
+    if plant.dynamics is not None:
+        V = horizon_cost(plant, horizon).map(len(states))
+        columns = lambda a: a[:, :horizon].transpose(1, 0, 2).reshape(horizon, -1)  # casadi's map: side by side
+        return np.asarray(V(np.asarray(states).T, columns(actions), columns(references))).ravel()
+    return np.asarray(_rollout_costs(plant, horizon)(jnp.asarray(states), jnp.asarray(actions[:, :horizon]),
+                                                     jnp.asarray(references[:, :horizon])), float)
+
+
+@lru_cache(maxsize=None)
+def _rollout_costs(plant: Plant, horizon: int):
+    return jax.jit(jax.vmap(lambda x, U, R: rollout_cost(plant, plant.embed(x), U, R, horizon)[0]))
+
+
 def compare(plant: Plant, actions, optima: dict, states, references, horizon: int) -> dict:
     """Relative errors |U - U*| / (u_max - u_min) and cost gaps of one controller at one horizon.
 
@@ -127,9 +142,7 @@ def compare(plant: Plant, actions, optima: dict, states, references, horizon: in
         raise ValueError(f"IPOPT solved none of the {len(ok)} accuracy problems at N = {horizon}")
     span = np.asarray(plant.u_high) - np.asarray(plant.u_low)
     err = np.abs(actions[ok] - optima["U"][ok]) / span
-    V = horizon_cost(plant, horizon).map(int(ok.sum()))
-    columns = lambda a: a[ok, :horizon].transpose(1, 0, 2).reshape(horizon, -1)  # casadi's map: side by side
-    cost = lambda U: np.asarray(V(states[ok].T, columns(U), columns(references))).ravel()
+    cost = lambda U: sequence_costs(plant, states[ok], U[ok], references[ok], horizon)
     v_star = cost(optima["U"])  # the same single-shooting evaluation for both sequences
     gap = (cost(actions) - v_star) / v_star
     per_input = lambda e: {name: _spread(e[..., j]) for j, name in enumerate(plant.input_names)}

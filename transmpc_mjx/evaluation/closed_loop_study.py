@@ -1,13 +1,17 @@
-"""Closed-loop study (docs/problem.md#metrics, the paper's Tables II/III): controllers x paths x horizons.
+"""Closed-loop study (docs/problem.md#metrics, the paper's Tables II/III): controllers x references x horizons.
 
 Learned controllers run as one compiled scan on JAX plants; IPOPT, and every controller on a
 host-side physics ``step_fn`` (contact twins), run step by step. IPOPT runs non-strict here, so a
 failed solve does not abort the run but is counted in the metrics (``solver_failures``).
+
+A path task runs on paths and is scored by the tracking metrics (dy, dist, J, C); a set-point
+task has no paths: it runs on references drawn from its own training sampler, seeded
+(:func:`reference_runs`), and is scored by the metrics that need no path (J, C, :func:`cost_metrics`).
 """
 from __future__ import annotations
 
-from dataclasses import replace
-
+import jax
+import jax.numpy as jnp
 import numpy as np
 from tqdm import tqdm
 
@@ -19,8 +23,8 @@ from transmpc_mjx.references import resolve_path
 
 
 def lenient(mpc: IpoptMPC) -> IpoptMPC:
-    """The same IPOPT controller, recording failures instead of raising."""
-    return IpoptMPC(mpc.plant, mpc.n_max, replace(mpc.options, strict=False), name=mpc.name)
+    """The same IPOPT controller (analytic or on MJX physics), recording failures instead of raising."""
+    return mpc.with_options(strict=False)
 
 
 def horizons_of(controller, horizons) -> list[int]:
@@ -63,27 +67,62 @@ def run_one(plant: Plant, controller, table: np.ndarray, horizon: int, n_steps: 
     return trajectory, {}
 
 
-def run_closed_loop(plant: Plant, controllers: dict, paths, horizons, n_steps: int = N_STEPS, step_fn=None,
-                    progress: bool = True):
-    """Every controller on every path at every horizon it serves (:func:`check_horizons`).
+def reference_runs(plant: Plant, paths, n_rows: int, draws: int = 2, seed: int = 0) -> list[tuple]:
+    """``(name, reference table r_0 .. r_{n_rows-1}, path curve or None)`` of each run a study drives.
 
-    Returns ``(metrics, trajectories)``: ``metrics[controller][path][N]`` is the dict of
-    :func:`transmpc_mjx.closed_loop.tracking_metrics` (plus ``solver_failures`` and
-    ``median_solve_time`` for IPOPT); ``trajectories`` has the same keys.
+    A path task: each of ``paths`` (``references.resolve_path``) as the task reads it. A set-point
+    task: ``draws`` tables from its training sampler, ``draw-<i>`` from the i-th key of
+    ``PRNGKey(seed)`` split ``draws`` ways (``paths`` must be empty: it has none).
     """
-    check_horizons(controllers, horizons)
-    controllers = {name: lenient(c) if isinstance(c, IpoptMPC) else c for name, c in controllers.items()}
-    n_rows = n_steps + max([*horizons, *(c.n_max for c in controllers.values())]) + 1
+    if not plant.task.tracks_paths:
+        if paths:
+            raise ValueError(f"plant {plant.name!r} tracks set-points, not paths ({', '.join(map(str, paths))}): "
+                             "its references are drawn from its task (--draws)")
+        keys = jax.random.split(jax.random.PRNGKey(seed), draws)
+        return [(f"draw-{i}", np.asarray(plant.sample_training_reference(key, n_rows), float), None)
+                for i, key in enumerate(keys)]
     resolved = [resolve_path(spec, n_rows, plant.dt) for spec in paths]
     names = [p.name for p in resolved]
     if len(set(names)) != len(names):
         raise ValueError(f"paths must have distinct names, got {names}")
-    jobs = [(name, c, p, n) for name, c in controllers.items() for p in resolved for n in horizons_of(c, horizons)]
-    metrics = {name: {p.name: {} for p in resolved} for name in controllers}
-    trajectories = {name: {p.name: {} for p in resolved} for name in controllers}
-    for name, controller, path, horizon in tqdm(jobs, desc="closed loop", unit="run", disable=not progress):
-        table = plant.reference_from_path(path, n_rows)
+    return [(path.name, plant.reference_from_path(path, n_rows), path.curve) for path in resolved]
+
+
+def cost_metrics(plant: Plant, trajectory: Trajectory) -> dict:
+    """The closed-loop metrics that need no path, over x_1..x_n against r_1..r_n: J (the summed
+    stage cost), C (its effort part), the share of steps with an input at its bound, finiteness."""
+    xs, us, refs = trajectory.states[1:], trajectory.actions, trajectory.reference[1:]
+    stage = np.asarray(jax.vmap(plant.jax_cost)(jnp.asarray(xs), jnp.asarray(refs), jnp.asarray(us)), float)
+    low, high = np.asarray(plant.u_low), np.asarray(plant.u_high)
+    at_bounds = np.isclose(us, low, atol=1e-3 * (high - low)) | np.isclose(us, high, atol=1e-3 * (high - low))
+    return {"J": float(stage.sum()), "C": float((np.asarray(plant.input_weights) * us**2).sum()),
+            "time_at_bounds": float(at_bounds.any(axis=1).mean()), "finite": bool(np.all(np.isfinite(xs)))}
+
+
+def run_metrics(plant: Plant, trajectory: Trajectory, curve) -> dict:
+    """The tracking metrics of a run on a path (``closed_loop.tracking_metrics``), else :func:`cost_metrics`."""
+    return cost_metrics(plant, trajectory) if curve is None else tracking_metrics(plant, trajectory, curve)
+
+
+def run_closed_loop(plant: Plant, controllers: dict, paths, horizons, n_steps: int = N_STEPS, step_fn=None,
+                    progress: bool = True, draws: int = 2, seed: int = 0):
+    """Every controller on every reference (:func:`reference_runs`) at every horizon it serves
+    (:func:`check_horizons`).
+
+    Returns ``(metrics, trajectories)``: ``metrics[controller][reference][N]`` is the dict of
+    :func:`run_metrics` (plus ``solver_failures`` and ``median_solve_time`` for IPOPT);
+    ``trajectories`` has the same keys.
+    """
+    check_horizons(controllers, horizons)
+    controllers = {name: lenient(c) if isinstance(c, IpoptMPC) else c for name, c in controllers.items()}
+    n_rows = n_steps + max([*horizons, *(c.n_max for c in controllers.values())]) + 1
+    runs = reference_runs(plant, paths, n_rows, draws, seed)
+    jobs = [(name, c, run, n) for name, c in controllers.items() for run in runs for n in horizons_of(c, horizons)]
+    metrics = {name: {run[0]: {} for run in runs} for name in controllers}
+    trajectories = {name: {run[0]: {} for run in runs} for name in controllers}
+    for name, controller, (label, table, curve), horizon in tqdm(jobs, desc="closed loop", unit="run",
+                                                                disable=not progress):
         trajectory, extra = run_one(plant, controller, table, horizon, n_steps, step_fn)
-        metrics[name][path.name][horizon] = {**tracking_metrics(plant, trajectory, path.curve), **extra}
-        trajectories[name][path.name][horizon] = trajectory
+        metrics[name][label][horizon] = {**run_metrics(plant, trajectory, curve), **extra}
+        trajectories[name][label][horizon] = trajectory
     return metrics, trajectories

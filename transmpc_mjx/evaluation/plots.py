@@ -99,8 +99,9 @@ def plot_closed_loop(plant, trajectories: dict, path_name: str, file: Path) -> P
     line style the controller: learned controllers solid (then dash-dot, dotted) on top, IPOPT
     dashed beneath them, the reference dotted black, so no line hides another; one legend below
     the panels names styles and colours (two short lists instead of one entry per run).
-    Reference columns are drawn over the first states they track (r = [x, y, phi, v] against
-    px, py, phi, v).
+    For a path task the first panel is the path in the plane and the reference columns are drawn
+    over the first states they track (r = [x, y, phi, v] against px, py, phi, v); a set-point
+    task gets no path panel and no overlay (its reference is no path in the plane).
     """
     controllers = list(trajectories)
     horizons = sorted({n for per_n in trajectories.values() for n in per_n})
@@ -109,21 +110,23 @@ def plot_closed_loop(plant, trajectories: dict, path_name: str, file: Path) -> P
     styles = {name: IPOPT_STYLE if name == "ipopt" else dict(ls=next(learned), lw=1.2, zorder=3)
               for name in controllers}
     runs = [(name, n, t) for name, per_n in trajectories.items() for n, t in sorted(per_n.items())]
-    n_panels = 1 + plant.n_x + plant.n_u
+    path = plant.task.tracks_paths
+    n_panels = int(path) + plant.n_x + plant.n_u
     cols = 3
     rows = -(-n_panels // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(5 * cols, 3 * rows + 0.5), squeeze=False)
     axes = axes.ravel()
-    reference = runs[0][2].reference if runs else None
+    reference = runs[0][2].reference if runs and path else None
     dotted = dict(color="black", ls=":", lw=1.4, zorder=1)
-    if reference is not None:
-        axes[0].plot(reference[:, 0], reference[:, 1], **dotted)
-    for name, n, t in runs:
-        axes[0].plot(t.states[:, 0], t.states[:, 1], color=colours[n], **styles[name])
-    axes[0].set(xlabel="x [m]", ylabel="y [m]", title=f"{path_name}: path")
+    if path:
+        if reference is not None:
+            axes[0].plot(reference[:, 0], reference[:, 1], **dotted)
+        for name, n, t in runs:
+            axes[0].plot(t.states[:, 0], t.states[:, 1], color=colours[n], **styles[name])
+        axes[0].set(xlabel="x [m]", ylabel="y [m]", title=f"{path_name}: path")
     names = list(plant.state_names) + list(plant.input_names)
     for k, name in enumerate(names):
-        ax = axes[1 + k]
+        ax = axes[int(path) + k]
         if reference is not None and k < min(plant.n_ref, plant.n_x):
             ax.plot(np.arange(len(reference)) * plant.dt, reference[:, k], **dotted)
         for controller, n, t in runs:

@@ -1,4 +1,5 @@
-"""The short closed-loop summary printed at the end of training."""
+"""The short closed-loop summary printed at the end of training: tracking on the benchmark paths,
+obstacle scenarios for an obstacle task, or the cost on drawn references for a set-point task."""
 from __future__ import annotations
 
 from transmpc_mjx.closed_loop import N_STEPS, simulate_policy, tracking_metrics
@@ -7,13 +8,13 @@ from transmpc_mjx.references import BUILTIN_PATHS, builtin_path
 
 
 def closed_loop_summary(policy: Policy, params, horizon: int | None = None) -> list[str]:
-    """One line per benchmark path: mean lateral error and total cost at the largest horizon."""
+    """One line per benchmark path (per drawn reference, per obstacle study) at the largest horizon."""
     plant = policy.plant
     horizon = horizon or policy.fixed_horizon or policy.n_max
-    if plant.extra.get("task") == "obstacle_avoidance":
+    if plant.task.obstacles is not None:
         return obstacle_summary(policy, params, horizon)
-    if plant.extra.get("task") not in (None, "path_tracking"):
-        return []
+    if not plant.task.tracks_paths:
+        return setpoint_summary(policy, params, horizon)
     lines = [f"closed loop, N = {horizon}, {N_STEPS} steps:"]
     for name in BUILTIN_PATHS:
         path = builtin_path(name, N_STEPS + policy.n_max + 1, plant.dt)
@@ -40,3 +41,16 @@ def obstacle_summary(policy: Policy, params, horizon: int, n_scenarios: int = 10
             f"  distance to path away from obstacles {fmt(s['dist_away'], '.4f')} m (max {s['max_dist_away']:.3f} m)   "
             f"returned {s['returned_runs']}/{s['runs']}   inputs in bounds {s['all_inputs_in_bounds']}   "
             f"effort {fmt(s['effort'], '.4f')}"]
+
+
+def setpoint_summary(policy: Policy, params, horizon: int, draws: int = 3, seed: int = 0) -> list[str]:
+    """Closed loops on references drawn from a set-point task (``closed_loop_study.reference_runs``):
+    cost J and effort C of each."""
+    from transmpc_mjx.evaluation.closed_loop_study import cost_metrics, reference_runs
+
+    plant = policy.plant
+    lines = [f"closed loop, N = {horizon}, {N_STEPS} steps, {draws} drawn references (seed {seed}):"]
+    for label, table, _ in reference_runs(plant, [], N_STEPS + policy.n_max + 1, draws, seed):
+        metrics = cost_metrics(plant, simulate_policy(plant, policy, params, table, horizon))
+        lines.append(f"  {label}  J = {metrics['J']:.4g}   C = {metrics['C']:.4g}   finite {metrics['finite']}")
+    return lines

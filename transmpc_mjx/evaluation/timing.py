@@ -1,7 +1,8 @@
 """Run time (docs/problem.md#metrics, the paper's Fig. 7): time per control sequence of learned controllers and IPOPT.
 
-For each horizon, IPOPT drives the vehicle along a benchmark path (so every solve is warm-started
-from the previous one, as in deployment) and each call is timed; the learned controllers are then
+For each horizon, IPOPT (``mpc.ipopt_for``: on the plant's own model) drives the plant along a
+benchmark path, or a reference drawn from a set-point task (``closed_loop_study.reference_runs``),
+so every solve is warm-started from the previous one, as in deployment, and each call is timed; the learned controllers are then
 timed on exactly the same (state, reference) inputs, one call each (jit, batch 1, on the CPU even
 where JAX has an accelerator: IPOPT runs there). Both timings are of the user-facing call, input
 validation included. Medians (and the 99th percentile of the wall time: a control loop feels
@@ -23,9 +24,9 @@ from tqdm import tqdm
 from transmpc_mjx.closed_loop import simulate_controller
 from transmpc_mjx.controller import LEARNED, Controller, HorizonSet
 from transmpc_mjx.evaluation.accuracy import batched_apply
-from transmpc_mjx.mpc import IpoptMPC, IpoptOptions
+from transmpc_mjx.evaluation.closed_loop_study import reference_runs
+from transmpc_mjx.mpc import IpoptOptions, ipopt_for
 from transmpc_mjx.plants.base import Plant
-from transmpc_mjx.references import resolve_path
 
 
 def cpu_name() -> str:
@@ -111,18 +112,18 @@ def run_timing(plant: Plant, controllers: dict, horizons, n_calls: int = 100, n_
     """Median time per sequence for IPOPT and each learned controller per N, their ratio, and the
     learned controllers' batch throughput.
 
-    Returns ``{"horizons", "ipopt": {N: times}, "controllers": {name: {N: times}},
+    ``path`` is the reference of a path task; a set-point task drives on one reference drawn from
+    its task (``draw-0``, seed 0). Returns ``{"horizons", "ipopt": {N: times}, "controllers": {name: {N: times}},
     "ratio": {name: {N: ipopt / policy}}, "throughput": {name: {batch: sequences/s}}, ...}`` where
     times and ratios are ``{"wall": s, "cpu": s}`` (see :func:`timed_call`).
     """
     horizons = sorted(horizons)
     n_steps = n_warmup + n_calls
     n_rows = n_steps + max([*horizons, *(c.n_max for c in controllers.values())]) + 1
-    reference = resolve_path(path, n_rows, plant.dt)
-    table = plant.reference_from_path(reference, n_rows)
-    mpc = IpoptMPC(plant, max(horizons), options or IpoptOptions())
+    label, table, _ = reference_runs(plant, [path] if plant.task.tracks_paths else [], n_rows, draws=1)[0]
+    mpc = ipopt_for(plant, max(horizons), options or IpoptOptions())
     result = {"machine": f"{cpu_name()}, {os.cpu_count()} cores", "throughput_device": str(jax.devices()[0]),
-              "horizons": horizons, "n_calls": n_calls, "n_warmup": n_warmup, "path": reference.name,
+              "horizons": horizons, "n_calls": n_calls, "n_warmup": n_warmup, "path": label,
               "ipopt": {}, "controllers": {name: {} for name in controllers}, "ratio": {name: {} for name in controllers}}
     cpu_controllers = {name: on_cpu(c) for name, c in controllers.items()}
     for horizon in tqdm(horizons, desc="timing", unit="N", disable=not progress):

@@ -7,20 +7,21 @@ generated from the training MJCF (``mjcf/vehicle.xml``, ``mjcf/diffdrive.xml``) 
 so geometry and inertia have one source; ``python -m transmpc_mjx.plants.contact`` writes the
 generated models to ``mjcf/*_contact.xml`` for the viewer.
 
-``contact_twin(name) -> (plant, step_fn)``: ``plant`` is the analytic plant's task with host-side
-(numpy) ``observe`` / ``embed`` on the contact state ``s = [qpos, qvel, extra]``, and
-``step_fn(s, u) -> s_next`` runs ``mj_step`` for one control period, for
-``closed_loop.simulate_controller(plant, controller, table, horizon, step_fn=step_fn)``.
+:func:`vehicle_model` and :func:`diffdrive_model` are models of kind "contact": host-side (numpy)
+``observe`` / ``embed`` on the contact state ``s = [qpos, qvel, extra]`` and a ``step(s, u)`` that
+runs ``mj_step`` for one control period. They observe the analytic models' policy states, so the
+analytic tasks run on them (``plants.resolve("vehicle:contact")``), stepped by
+``closed_loop.simulate_controller(plant, controller, table, horizon, step_fn=plant.step)``.
 """
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from transmpc_mjx.plants.base import Plant
+from transmpc_mjx.plants import diffdrive, vehicle
+from transmpc_mjx.plants.base import Model, Plant
 from transmpc_mjx.plants.mjx_plant import MJCF_DIR
 
 TIMESTEP = 0.002            # s: contact dynamics need a finer step than the MJX training model
@@ -124,10 +125,9 @@ def _stepper(model: mujoco.MjModel, ctrl_law, dt: float, n_extra: int):
     return step_fn
 
 
-def _vehicle_twin() -> tuple[Plant, callable]:
-    from transmpc_mjx.plants.vehicle import make_vehicle
-
-    task = make_vehicle()
+def vehicle_model() -> Model:
+    """The vehicle rolling on its wheels (:func:`vehicle_contact_spec`): rear-wheel torques for
+    m * ax, front steering servos at delta."""
     model = vehicle_contact_spec().compile()
     radius = float(model.geom("tyre_rl").size[0])
     chassis = FreeChassis(model, {f"spin_{w}": model.body(f"wheel_{w}").pos[1] for w in ("fl", "fr", "rl", "rr")})
@@ -140,19 +140,18 @@ def _vehicle_twin() -> tuple[Plant, callable]:
         ctrl[[ids["steer_fl"], ids["steer_fr"]]] = u[1]
         return ctrl
 
-    step_fn = _stepper(model, ctrl_law, task.dt, 0)
-    plant = dataclasses.replace(
-        task, name="vehicle-contact", dynamics=None, dynamics_kind="contact", step=step_fn,
+    return Model(
+        name="vehicle", kind="contact", dt=vehicle.T, state_names=vehicle.STATE_NAMES,
+        input_names=vehicle.INPUT_NAMES, u_low=vehicle.U_LOW, u_high=vehicle.U_HIGH,
+        step=_stepper(model, ctrl_law, vehicle.T, 0),
         observe=lambda s: np.array(chassis.pose_velocity(np.asarray(s, float))),
         embed=lambda x: chassis.state(*np.asarray(x, float)[:6], wheel_radius=radius),
-        extra={**task.extra, "model": model})
-    return plant, step_fn
+        state_limits=vehicle.STATE_LIMITS, info={"model": model})
 
 
-def _diffdrive_twin(variant: str = "diffdrive") -> tuple[Plant, callable]:
-    from transmpc_mjx.plants.diffdrive import make_diffdrive
-
-    task = make_diffdrive(variant)
+def diffdrive_model() -> Model:
+    """The robot on its spinning wheels and casters (:func:`diffdrive_contact_spec`), wheel velocity
+    servos at the targets v + dv -/+ (w + dw) * track / 2; the obstacle rides in the state."""
     model = diffdrive_contact_spec().compile()
     radius = float(model.geom("tyre_left").size[0])
     half_track = float(model.body("wheel_left").pos[1])
@@ -178,22 +177,22 @@ def _diffdrive_twin(variant: str = "diffdrive") -> tuple[Plant, callable]:
         ctrl[right] = (v_target + half_track * w_target) / radius
         return ctrl
 
-    step_fn = _stepper(model, ctrl_law, task.dt, 3)
-    plant = dataclasses.replace(task, name=f"{variant}-contact", dynamics=None, dynamics_kind="contact",
-                                step=step_fn, observe=observe, embed=embed, extra={**task.extra, "model": model})
-    return plant, step_fn
-
-
-_BUILDERS = {"vehicle-contact": _vehicle_twin, "diffdrive-contact": _diffdrive_twin,
-             "diffdrive-smooth-contact": lambda: _diffdrive_twin("diffdrive-smooth")}
-TWINS = tuple(_BUILDERS)
+    return Model(
+        name="diffdrive", kind="contact", dt=diffdrive.T, state_names=diffdrive.STATE_NAMES,
+        input_names=diffdrive.INPUT_NAMES, u_low=diffdrive.U_LOW, u_high=diffdrive.U_HIGH,
+        step=_stepper(model, ctrl_law, diffdrive.T, 3), observe=observe, embed=embed,
+        state_limits=diffdrive.STATE_LIMITS, info={"model": model})
 
 
 def contact_twin(name: str) -> tuple[Plant, callable]:
-    """The contact twin ``name`` (one of ``TWINS``) and its host step."""
-    if name not in _BUILDERS:
-        raise ValueError(f"unknown contact twin {name!r}; available: {', '.join(TWINS)}")
-    return _BUILDERS[name]()
+    """``(plant, plant.step)`` of ``name`` ("vehicle-contact", "diffdrive-smooth-contact": the older
+    spelling of ``plants.resolve("<task>:contact")``)."""
+    from transmpc_mjx.plants.naming import resolve
+
+    plant = resolve(name)
+    if plant.dynamics_kind != "contact":
+        raise ValueError(f"plant {name!r} is not a contact twin (its model is {plant.dynamics_kind})")
+    return plant, plant.step
 
 
 def write_contact_xml(directory: Path = MJCF_DIR) -> list[Path]:

@@ -15,10 +15,11 @@ The task is symmetric under reflection (``MIRROR``); a policy built with ``mirro
 to commit to one side of an obstacle on the path instead of hedging between the two.
 
 ``dynamics`` and ``stage_cost`` are written once over :mod:`transmpc_mjx.ops` (JAX for training,
-CasADi for IPOPT). The task functions (cost, features, samplers) never call the dynamics, so an
-MJX twin can reuse them with ``dataclasses.replace``.
+CasADi for IPOPT). The model (:func:`make_model`) and the task (:func:`make_task`) are apart:
+the task reads x and u = [dv, dw] at T = 0.1 s and never calls the dynamics, so it runs on the MJX
+and contact robots (``plants.mjx_robots``, ``plants.contact``) as on the kinematic model.
 
-Two registered variants (``VARIANTS``), the same model and task with different costs:
+Two registered tasks (``VARIANTS``) on the same model, with different costs:
 
 * ``diffdrive``: the intrusion-only hinge ``w_c min(l_c, 0)^2``. Known limit: at 0.4 m/s an
   N = 20 horizon looks 0.8 m ahead, less than the 0.7-1 m pass distance, and the hinge has no
@@ -38,7 +39,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from transmpc_mjx import references
-from transmpc_mjx.plants.base import Mirror, Plant
+from transmpc_mjx.plants.base import Mirror, Model, Obstacles, Plant, Task, compose
 from transmpc_mjx.plants.vehicle import reference_from_path
 
 F = 10.0                    # control frequency (Hz)
@@ -53,6 +54,8 @@ NO_OBSTACLE = 100.0          # distance (m) of the stand-in obstacle of an obsta
 # radii within 100 m.
 STATE_LIMITS = (1e5, 1e5, 1e4, 10.0, 10.0, 1e5, 1e5, 100.0)
 REFERENCE_LIMITS = (1e5, 1e5, 1e4, 10.0)
+STATE_NAMES = ("px", "py", "phi", "v", "w", "ox_rel", "oy_rel", "r_obs")
+INPUT_NAMES = ("dv", "dw")
 
 # Tracking weights on [px, py, phi, v] against [rx, ry, rphi, rv]. Position is isotropic (the
 # robot drives in any direction, unlike the car's x-aligned benchmark roads); heading and speed at
@@ -233,22 +236,31 @@ def sample_training_reference(key, length):
     return rows * jnp.array([PATH_SCALE, PATH_SCALE, 1.0, PATH_SCALE])
 
 
-def make_diffdrive(variant: str = "diffdrive") -> Plant:
-    """The analytic plant of ``variant`` ("diffdrive": the hinge, "diffdrive-smooth")."""
+# What the obstacle study reads of the task: the robot's disc and margin, the scenario speed.
+OBSTACLES = Obstacles(ego_radius=R_EGO, safety_margin=R_SAFE, reference_speed=REFERENCE_SPEED, far=NO_OBSTACLE,
+                      with_obstacle=with_obstacle)
+
+
+def make_model() -> Model:
+    """The kinematic robot: :func:`dynamics` at T = 0.1 s, increments in the box U_LOW..U_HIGH."""
+    return Model(name="diffdrive", kind="analytic", dt=T, state_names=STATE_NAMES, input_names=INPUT_NAMES,
+                 u_low=U_LOW, u_high=U_HIGH, dynamics=dynamics, state_limits=STATE_LIMITS)
+
+
+def make_task(variant: str = "diffdrive") -> Task:
+    """The path-tracking task with an obstacle of ``variant`` ("diffdrive": the hinge, "diffdrive-smooth")."""
     if variant not in VARIANTS:
         raise ValueError(f"unknown diffdrive variant {variant!r}; choose from {sorted(VARIANTS)}")
     options = VARIANTS[variant]
-    return Plant(
-        name=variant, dt=T,
-        state_names=("px", "py", "phi", "v", "w", "ox_rel", "oy_rel", "r_obs"),
-        input_names=("dv", "dw"),
-        reference_names=("rx", "ry", "rphi", "rv"),
-        u_low=U_LOW, u_high=U_HIGH, input_weights=U_WEIGHTS,
-        dynamics=dynamics, stage_cost=make_stage_cost(**options), features=features,
-        reference_from_path=reference_from_path,
-        sample_training_reference=sample_training_reference,
-        sample_initial_state=sample_initial_state,
-        initial_state=initial_state, check_state=check_state,
-        extra={"task": "obstacle_avoidance", **options}, mirror=MIRROR,
-        state_limits=STATE_LIMITS, reference_limits=REFERENCE_LIMITS,
-    )
+    return Task(
+        name=variant, kind="obstacle_avoidance", dt=T, state_names=STATE_NAMES, input_names=INPUT_NAMES,
+        reference_names=("rx", "ry", "rphi", "rv"), input_weights=U_WEIGHTS,
+        stage_cost=make_stage_cost(**options), features=features, reference_from_path=reference_from_path,
+        sample_training_reference=sample_training_reference, sample_initial_state=sample_initial_state,
+        initial_state=initial_state, check_state=check_state, mirror=MIRROR, reference_limits=REFERENCE_LIMITS,
+        obstacles=OBSTACLES, options=dict(options))
+
+
+def make_diffdrive(variant: str = "diffdrive") -> Plant:
+    """The analytic plant of ``variant`` (:func:`make_task`)."""
+    return compose(make_model(), make_task(variant))

@@ -1,18 +1,17 @@
-"""MJX twins of the built-in plants: the analytic plant's task on MuJoCo physics.
+"""MJX models of the built-in robots: ``mjcf/<robot>.xml`` stepped through MuJoCo MJX.
 
-Each factory keeps the analytic plant's task (cost, features, references, resets) and replaces
-its model by ``mjcf/<robot>.xml`` stepped through MJX with the force law documented in
-:mod:`transmpc_mjx.plants.mjx_plant`. ``step_options`` (``gradient``, ``unroll``) choose how
-:func:`~transmpc_mjx.plants.mjx_plant.make_step` is compiled and differentiated; they change
-the speed, not the values.
+Each model steps its MJCF file with the force law documented in
+:mod:`transmpc_mjx.plants.mjx_plant` and observes the same policy state as the analytic model, so
+the analytic model's tasks run on it unchanged (``plants.compose``). ``step_options``
+(``gradient``, ``unroll``) choose how :func:`~transmpc_mjx.plants.mjx_plant.make_step` is
+compiled and differentiated; they change the speed, not the values.
 """
 from __future__ import annotations
 
-import dataclasses
-
 import jax.numpy as jnp
 
-from transmpc_mjx.plants.base import Plant
+from transmpc_mjx.plants import diffdrive, vehicle
+from transmpc_mjx.plants.base import Model, Plant, compose
 from transmpc_mjx.plants.mjx_plant import MJCF_DIR, Ctrl, PlanarBody, load_model, make_step
 
 SUBSTEPS = 10
@@ -27,14 +26,11 @@ def _weld_steering(spec) -> None:
         spec.delete(spec.joint(name))
 
 
-def make_vehicle_mjx(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "vehicle.xml", **step_options) -> Plant:
+def vehicle_model(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "vehicle.xml", **step_options) -> Model:
     """The vehicle of docs/problem.md on MJX: s = [qpos, qvel] of ``vehicle.xml`` with the steering welded
     (s = [px, py, phi, vx_world, vy_world, w]), x = [px, py, phi, vx, vy, w] with body-frame
     speeds, input [ax, delta]."""
-    from transmpc_mjx.plants.vehicle import make_vehicle
-
-    task = make_vehicle()
-    model = load_model(xml, timestep=task.dt / n_substeps, edit=_weld_steering)
+    model = load_model(xml, timestep=vehicle.T / n_substeps, edit=_weld_steering)
     chassis = PlanarBody(model)
     ctrl = Ctrl(model, ("drive", "front_slip", "front_steer", "rear_slip"))
     mass = float(model.body_subtreemass[model.body("chassis").id])
@@ -44,23 +40,18 @@ def make_vehicle_mjx(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "vehicle.xml", *
         inverse_speed = 1.0 / jnp.maximum(vx, V_MIN)
         return ctrl(drive=mass * u[0], front_slip=inverse_speed, front_steer=-u[1], rear_slip=inverse_speed)
 
-    return dataclasses.replace(
-        task, name="vehicle", dynamics=None, dynamics_kind="mjx",
-        step=make_step(model, tyre_law, n_substeps, **step_options),
+    return Model(
+        name="vehicle", kind="mjx", dt=vehicle.T, state_names=vehicle.STATE_NAMES, input_names=vehicle.INPUT_NAMES,
+        u_low=vehicle.U_LOW, u_high=vehicle.U_HIGH, step=make_step(model, tyre_law, n_substeps, **step_options),
         observe=lambda s: jnp.stack(chassis.pose_velocity(s)),
-        embed=lambda x: chassis.state(*(x[i] for i in range(6))),
-        extra={**task.extra, "xml": str(xml), "substeps": n_substeps})
+        embed=lambda x: chassis.state(*(x[i] for i in range(6))), state_limits=vehicle.STATE_LIMITS,
+        info={"xml": str(xml), "substeps": n_substeps})
 
 
-def make_diffdrive_mjx(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "diffdrive.xml",
-                       variant: str = "diffdrive", **step_options) -> Plant:
+def diffdrive_model(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "diffdrive.xml", **step_options) -> Model:
     """The robot of docs/problem.md on MJX: s = [qpos, qvel, ox, oy, r_obs] with the obstacle static in the
-    world, x = [px, py, phi, v, w, ox-px, oy-py, r_obs] as in the analytic plant, input [dv, dw];
-    ``variant`` picks the cost (``plants.diffdrive.VARIANTS``)."""
-    from transmpc_mjx.plants.diffdrive import make_diffdrive
-
-    task = make_diffdrive(variant)
-    model = load_model(xml, timestep=task.dt / n_substeps)
+    world, x = [px, py, phi, v, w, ox-px, oy-py, r_obs] as in the analytic model, input [dv, dw]."""
+    model = load_model(xml, timestep=diffdrive.T / n_substeps)
     chassis = PlanarBody(model)
     ctrl = Ctrl(model, ("left", "right", "grip"))
     half_track = 0.5 * abs(model.site("contact_left").pos[1] - model.site("contact_right").pos[1])
@@ -79,6 +70,19 @@ def make_diffdrive_mjx(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "diffdrive.xml
         s = chassis.state(x[0], x[1], x[2], x[3], 0.0, x[4])
         return jnp.concatenate([s, jnp.stack([x[0] + x[5], x[1] + x[6], x[7]]).astype(s.dtype)])
 
-    return dataclasses.replace(
-        task, dynamics=None, dynamics_kind="mjx", step=make_step(model, wheel_law, n_substeps, **step_options),
-        observe=observe, embed=embed, extra={**task.extra, "xml": str(xml), "substeps": n_substeps})
+    return Model(
+        name="diffdrive", kind="mjx", dt=diffdrive.T, state_names=diffdrive.STATE_NAMES,
+        input_names=diffdrive.INPUT_NAMES, u_low=diffdrive.U_LOW, u_high=diffdrive.U_HIGH,
+        step=make_step(model, wheel_law, n_substeps, **step_options), observe=observe, embed=embed,
+        state_limits=diffdrive.STATE_LIMITS, info={"xml": str(xml), "substeps": n_substeps})
+
+
+def make_vehicle_mjx(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "vehicle.xml", **step_options) -> Plant:
+    """The vehicle task on :func:`vehicle_model`."""
+    return compose(vehicle_model(n_substeps, xml, **step_options), vehicle.make_task())
+
+
+def make_diffdrive_mjx(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "diffdrive.xml",
+                       variant: str = "diffdrive", **step_options) -> Plant:
+    """The task ``variant`` (``plants.diffdrive.VARIANTS``) on :func:`diffdrive_model`."""
+    return compose(diffdrive_model(n_substeps, xml, **step_options), diffdrive.make_task(variant))

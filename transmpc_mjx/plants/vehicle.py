@@ -1,8 +1,11 @@
-"""The analytic vehicle (docs/problem.md#vehicle): Ge et al.'s discrete dynamic bicycle and its tracking cost.
+"""The vehicle (docs/problem.md#vehicle): Ge et al.'s discrete dynamic bicycle (the analytic
+model, :func:`make_model`) and its path-tracking task (:func:`make_task`).
 
-``dynamics`` and ``stage_cost`` are the single source of the model: JAX evaluates them for
-training, CasADi for IPOPT. The policy sees the reference in the vehicle's own frame (position
-and heading errors, speeds), so a controller trained near the origin works anywhere on a map.
+``dynamics`` and ``stage_cost`` are the single source of the model and the cost: JAX evaluates
+them for training, CasADi for IPOPT. The policy sees the reference in the vehicle's own frame
+(position and heading errors, speeds), so a controller trained near the origin works anywhere on
+a map. The task reads x = [px, py, phi, vx, vy, w] and u = [ax, delta] at T = 0.1 s, which the
+MJX and contact vehicles (``plants.mjx_robots``, ``plants.contact``) provide as well.
 """
 from __future__ import annotations
 
@@ -11,7 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from transmpc_mjx import references
-from transmpc_mjx.plants.base import Plant
+from transmpc_mjx.plants.base import Model, Plant, Task, compose
 
 T = 0.1
 MASS, IZ, LF, LR = 1412.0, 1536.7, 1.06, 1.85
@@ -23,6 +26,7 @@ VY_WEIGHT, W_WEIGHT, U_WEIGHTS = 0.1, 0.1, (0.05, 0.05)
 # unwrapped headings within 10^4 rad (float32 resolves 8 mm and 1 mrad there; the policy reads
 # differences), speeds within 100 m/s and yaw rates within 100 rad/s.
 STATE_LIMITS, REFERENCE_LIMITS = (1e5, 1e5, 1e4, 100.0, 100.0, 100.0), (1e5, 1e5, 1e4, 100.0)
+STATE_NAMES, INPUT_NAMES = ("px", "py", "phi", "vx", "vy", "w"), ("ax", "delta")
 
 
 def dynamics(x, u, ops):
@@ -86,13 +90,33 @@ def reference_from_path(path: references.Path, n_rows: int) -> np.ndarray:
     return references.extend_rows(path.rows, n_rows, path.dt)
 
 
+def accuracy_set(rng: np.random.Generator, n: int, n_max: int):
+    """The open-loop accuracy states of docs/problem.md#metrics: vectors of ``n`` drawn from
+    ``rng`` in the order t0, dpx, dpy, dphi, vx, vy, w around the ``sine`` path, and the
+    reference rows r(t0 + (i+1) T), (n, n_max, 4)."""
+    t0 = rng.uniform(0.0, 20.0, n)
+    dpx, dpy = rng.uniform(-1.0, 1.0, n), rng.uniform(-1.0, 1.0, n)
+    dphi, vx = rng.uniform(-0.3, 0.3, n), rng.uniform(3.0, 7.0, n)
+    vy, w = rng.uniform(-0.3, 0.3, n), rng.uniform(-0.3, 0.3, n)
+    r0 = references.builtin_rows("sine", t0)
+    states = np.stack([r0[:, 0] + dpx, r0[:, 1] + dpy, r0[:, 2] + dphi, vx, vy, w], axis=1)
+    times = t0[:, None] + T * np.arange(1, n_max + 1)[None]
+    return states, references.builtin_rows("sine", times.ravel()).reshape(n, n_max, -1)
+
+
 # Chosen on the validation paths (docs/results.md): resets within half of RESET_SPREAD train the
 # closed loop better than the full spread (val_ratio 0.982 against 1.017, two seeds each).
 DEFAULT_RESET_SPREAD = 0.5
 
 
-def make_vehicle(reference_family: dict | None = None, reset_spread: float = DEFAULT_RESET_SPREAD) -> Plant:
-    """The vehicle and its tracking task.
+def make_model() -> Model:
+    """The analytic vehicle: :func:`dynamics` at T = 0.1 s, inputs in the box U_LOW..U_HIGH."""
+    return Model(name="vehicle", kind="analytic", dt=T, state_names=STATE_NAMES, input_names=INPUT_NAMES,
+                 u_low=U_LOW, u_high=U_HIGH, dynamics=dynamics, state_limits=STATE_LIMITS)
+
+
+def make_task(reference_family: dict | None = None, reset_spread: float = DEFAULT_RESET_SPREAD) -> Task:
+    """The vehicle's path-tracking task.
 
     Args:
       reference_family: overrides of :class:`transmpc_mjx.references.ReferenceFamily`, the
@@ -102,17 +126,16 @@ def make_vehicle(reference_family: dict | None = None, reset_spread: float = DEF
     family = references.make_family(reference_family or {})
     if not reset_spread > 0:
         raise ValueError(f"reset_spread must be positive, got {reset_spread}")
-    return Plant(
-        name="vehicle", dt=T,
-        state_names=("px", "py", "phi", "vx", "vy", "w"),
-        input_names=("ax", "delta"),
-        reference_names=("rx", "ry", "rphi", "rv"),
-        u_low=U_LOW, u_high=U_HIGH, input_weights=U_WEIGHTS,
-        dynamics=dynamics, stage_cost=stage_cost, features=features,
-        reference_from_path=reference_from_path,
+    return Task(
+        name="vehicle", kind="path_tracking", dt=T, state_names=STATE_NAMES, input_names=INPUT_NAMES,
+        reference_names=("rx", "ry", "rphi", "rv"), input_weights=U_WEIGHTS,
+        stage_cost=stage_cost, features=features, reference_from_path=reference_from_path,
         sample_training_reference=lambda key, length: references.sample_training_path(key, length, T, family)[0],
         sample_initial_state=lambda key, table: sample_initial_state(key, table, reset_spread),
         initial_state=initial_state, check_state=check_state,
-        validation_paths=references.VALIDATION_PATHS,
-        state_limits=STATE_LIMITS, reference_limits=REFERENCE_LIMITS,
-    )
+        validation_paths=references.VALIDATION_PATHS, reference_limits=REFERENCE_LIMITS, accuracy_set=accuracy_set)
+
+
+def make_vehicle(reference_family: dict | None = None, reset_spread: float = DEFAULT_RESET_SPREAD) -> Plant:
+    """The analytic vehicle and its tracking task (options: :func:`make_task`)."""
+    return compose(make_model(), make_task(reference_family, reset_spread))

@@ -9,7 +9,8 @@ from typing import Callable
 import jax
 import numpy as np
 
-from transmpc_mjx.plants import get_plant
+from transmpc_mjx.plants import resolve
+from transmpc_mjx.plants.naming import TRAINABLE_KINDS
 from transmpc_mjx.policies import Policy, count_parameters, make_policy
 from transmpc_mjx.training import checkpoint, run_folder
 from transmpc_mjx.training.config import TrainConfig
@@ -27,7 +28,10 @@ class TrainResult:
 
 def build(config: TrainConfig) -> tuple[Policy, Trainer]:
     """The policy and trainer a config describes (validates plant and policy names)."""
-    plant = get_plant(config.plant, config.dynamics, config.task)
+    plant = resolve(config.plant, config.dynamics, config.task)
+    if plant.dynamics_kind not in TRAINABLE_KINDS:
+        raise ValueError(f"plant {config.plant!r} on its {plant.dynamics_kind} model steps on the host and cannot be "
+                         f"trained through; train on one of {', '.join(TRAINABLE_KINDS)}")
     policy = make_policy(config.policy, plant, config.n_max, **config.model)
     return policy, Trainer(config, plant, policy)
 
