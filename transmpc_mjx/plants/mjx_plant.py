@@ -104,7 +104,8 @@ def joint_addresses(model: mujoco.MjModel, names: Sequence[str]) -> tuple[np.nda
             known = [model.joint(i).name for i in range(model.njnt)]
             raise ValueError(f"unknown joint {name!r}; the model has {known}") from None
         if int(model.jnt_type[joint]) not in (int(mujoco.mjtJoint.mjJNT_SLIDE), int(mujoco.mjtJoint.mjJNT_HINGE)):
-            raise ValueError(f"joint {name!r} is not a slide or hinge joint")
+            raise ValueError(f"joint {name!r} is not a slide or hinge joint (a plant spec takes a free joint as "
+                             "its [reference] base)")
         qpos.append(int(model.jnt_qposadr[joint]))
         qvel.append(int(model.jnt_dofadr[joint]))
     return np.asarray(qpos), np.asarray(qvel)
@@ -131,8 +132,11 @@ class Ctrl:
     def __call__(self, **values):
         if set(values) != set(self.names):
             raise ValueError(f"ctrl needs exactly {self.names}, got {sorted(values)}")
-        vector = jnp.stack([jnp.asarray(values[n], jnp.result_type(float)) for n in self.names])
-        return jnp.zeros(self.nu, vector.dtype).at[self.ids].set(vector)
+        return self.vector(jnp.stack([jnp.asarray(values[n], jnp.result_type(float)) for n in self.names]))
+
+    def vector(self, values):
+        """``ctrl`` with ``values[i]`` written to actuator ``names[i]``."""
+        return jnp.zeros(self.nu, values.dtype).at[self.ids].set(values)
 
 
 GRADIENTS = ("reverse", "remat", "forward")
