@@ -265,3 +265,41 @@ def test_eval_all_runs_every_study_on_a_spec_plant(cartpole_run, tmp_path, capsy
     assert timing["path"] == "draw-0" and timing["ratio"][name]["3"]["wall"] > 0
     report = (tmp_path / "report.md").read_text()
     assert "### Path `draw-0`" in report and "— |" in report  # dy and dist need a path: blank
+
+
+def cruise_task():
+    """A set-point task on the vehicle's model, written in the test: hold a drawn speed. It reads
+    only the vehicle's state and inputs, so it composes with the vehicle's models."""
+    import jax
+    import jax.numpy as jnp
+
+    from transmpc_mjx.plants import Task
+
+    return Task(
+        name="cruise", kind="setpoint", dt=vehicle.T, state_names=vehicle.STATE_NAMES, input_names=vehicle.INPUT_NAMES,
+        reference_names=("rv",), input_weights=(0.1, 0.1),
+        stage_cost=lambda x, r, u, ops: (x[3] - r[0]) ** 2 + x[5] ** 2 + 0.1 * u[0] ** 2 + 0.1 * u[1] ** 2,
+        features=lambda x, reference: (jnp.stack([x[3] / 5.0 - 1.0, x[5]]), (reference - x[3]) / 2.0),
+        sample_training_reference=lambda key, length: jnp.full((length, 1), jax.random.uniform(key, (), minval=4.0,
+                                                                                                  maxval=6.0)),
+        sample_initial_state=lambda key, table: jnp.array([0.0, 0.0, 0.0, 5.0, 0.0, 0.0]),
+        initial_state=lambda r0: np.array([0.0, 0.0, 0.0, 5.0, 0.0, 0.0]),
+        check_state=lambda x: jnp.all(jnp.isfinite(x)))
+
+
+def test_every_study_runs_a_set_point_task_on_drawn_references():
+    from transmpc_mjx.evaluation.accuracy import run_accuracy
+    from transmpc_mjx.plants import compose
+
+    cruise = compose(vehicle.make_model(), cruise_task())
+    metrics, trajectories = run_closed_loop(cruise, {"ipopt": IpoptMPC(cruise, 3)}, [], [3], n_steps=8, draws=2,
+                                            progress=False)
+    assert set(metrics["ipopt"]) == {"draw-0", "draw-1"}
+    run = metrics["ipopt"]["draw-0"][3]
+    assert {"J", "C", "time_at_bounds", "finite"} <= set(run) and "dy" not in run and run["solver_failures"] == 0
+    trajectory = trajectories["ipopt"]["draw-0"][3]
+    target = trajectory.reference[0, 0]
+    assert abs(trajectory.states[-1, 3] - target) < 0.5 * abs(5.0 - target)  # it drives towards the set speed
+    assert "### Path `draw-1`" in closed_loop_markdown(metrics)
+    accuracy = run_accuracy(cruise, {}, [3], n_states=3, cache_dir=None, progress=False)
+    assert accuracy["ipopt"][3]["failures"] == 0

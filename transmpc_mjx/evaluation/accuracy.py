@@ -36,10 +36,18 @@ def drawn_set(task: Task, n: int, seed: int, n_max: int):
     draws its reference table r_0 .. r_{n_max} from ``task.sample_training_reference`` with the
     i-th key of ``PRNGKey(seed)``'s first split and its state from ``task.sample_initial_state``
     (given that table) with the i-th key of the second; its references are r_1 .. r_{n_max}."""
-    reference_keys, state_keys = (jax.random.split(key, n) for key in jax.random.split(jax.random.PRNGKey(seed)))
-    tables = jax.vmap(lambda key: task.sample_training_reference(key, n_max + 1))(reference_keys)
-    states = jax.vmap(task.sample_initial_state)(state_keys, tables)
+    states, tables = _drawer(task, n, n_max)(jax.random.PRNGKey(seed))
     return np.asarray(states, np.float64), np.asarray(tables[:, 1:], np.float64)
+
+
+@lru_cache(maxsize=None)
+def _drawer(task: Task, n: int, n_max: int):
+    """:func:`drawn_set`'s draw from a key, compiled once per task and size."""
+    def draw(key):
+        reference_keys, state_keys = (jax.random.split(k, n) for k in jax.random.split(key))
+        tables = jax.vmap(lambda k: task.sample_training_reference(k, n_max + 1))(reference_keys)
+        return jax.vmap(task.sample_initial_state)(state_keys, tables), tables
+    return jax.jit(draw)
 
 
 def accuracy_set(plant: Plant, n_states: int = 200, seed: int = 0, n_max: int = 20):
