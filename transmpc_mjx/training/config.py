@@ -116,13 +116,17 @@ class TrainConfig:
         return cls(**data)
 
 
+# The moving average of the iterates was chosen on the validation paths (docs/results.md): decay
+# 0.998 against the last iterate and 0.9995, three seeds of the default preset each.
+EMA_DECAY = 0.998
+
 PRESETS: dict[str, dict] = {
-    # Sized for a 2-core laptop CPU: about 6 minutes, and a controller that tracks sine and dlc.
-    "default": {},
+    # Sized for a 2-core laptop CPU: about 8 minutes, and a controller that tracks sine and dlc.
+    "default": {"ema_decay": EMA_DECAY},
     # The paper's scale (d_embed 256, 4 heads, feed-forward 256), for a GPU.
     "paper": {"model": {"d_embed": 256, "n_heads": 4, "d_ff": 256, "n_layers": 3}, "n_envs": 1024,
               "buffer_size": 500_000, "batch_size": 2048, "steps": 20_000, "chunk": 500,
-              "checkpoint_every": 2500},
+              "checkpoint_every": 2500, "ema_decay": EMA_DECAY},
     # A few seconds of compilation and training: for tests and CLI smoke runs.
     "tiny": {"model": {"d_embed": 16, "n_heads": 2, "d_ff": 16, "n_layers": 1}, "n_max": 8, "n_envs": 16,
              "episode_len": 20, "buffer_size": 2048, "batch_size": 64, "steps": 200, "chunk": 100,
