@@ -239,27 +239,3 @@ class PlanarBody:
         s = jnp.zeros(self.size, dtype).at[: len(self.qpos0)].set(jnp.asarray(self.qpos0, dtype))
         s = s.at[self.qpos].set(jnp.stack([px, py, phi]).astype(dtype))
         return s.at[self.qvel].set(jnp.stack([c * vx - sn * vy, sn * vx + c * vy, w]).astype(dtype))
-
-
-class JointState:
-    """Policy state made of named joints: their positions, then their velocities."""
-
-    def __init__(self, model: mujoco.MjModel, joints: Sequence[str]):
-        self.joints = tuple(joints)
-        self.qpos, dofs = joint_addresses(model, joints)
-        self.qvel = model.nq + dofs
-        self.size = model.nq + model.nv
-        self.qpos0 = np.asarray(model.qpos0)
-
-    @property
-    def names(self) -> tuple[str, ...]:
-        return self.joints + tuple(f"{j}_vel" for j in self.joints)
-
-    def observe(self, s):
-        return jnp.concatenate([s[self.qpos], s[self.qvel]])
-
-    def embed(self, x):
-        dtype = jnp.result_type(x, float)
-        s = jnp.zeros(self.size, dtype).at[: len(self.qpos0)].set(jnp.asarray(self.qpos0, dtype))
-        n = len(self.joints)
-        return s.at[self.qpos].set(x[:n].astype(dtype)).at[self.qvel].set(x[n:].astype(dtype))

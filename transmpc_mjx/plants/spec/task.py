@@ -17,7 +17,7 @@ import numpy as np
 from transmpc_mjx import references
 from transmpc_mjx.plants.spec.model import SpecModel
 
-FAR = 100.0          # m: the stand-in obstacle of a state without one (its cost is exactly zero)
+FAR = 100.0          # m: the stand-in obstacle of a state without one (its cost: zero, or 1e-4 beta^2 smoothed)
 DISTANCE_EPS = 1e-6  # m^2: sqrt(d^2 + eps) keeps the clearance's gradient finite at zero distance
 START_CLEARANCE = 0.3  # m: a training obstacle closer than this to the start is replaced by none
 
@@ -41,6 +41,7 @@ class SpecTask:
         for j, name in enumerate(spec.setpoint_joints):
             target[spec.joints.index(name), j] = 1.0
         self.target = target
+        self._observe = jax.jit(model.observe)  # host calls: compiled once, not dispatched op by op
         if model.path and model.base_kind == "fixed":   # the path is moved to the frame's start
             self.origin = np.asarray(self.initial_state(None)[:2])
         else:
@@ -192,5 +193,5 @@ class SpecTask:
         pose = None if r0 is None or spec.kind != "path" else jnp.asarray([r0[0], r0[1], r0[2], 0.0, 0.0, 0.0])
         s0 = self.model.assemble(joints, pose, command, jnp.zeros(3))
         if spec.obstacle:
-            s0 = self.model.assemble(joints, pose, command, jnp.asarray([0.0, FAR, 0.0]).at[:2].add(self.model.pose(s0)[:2]))
-        return np.asarray(self.model.observe(s0), float)
+            s0 = self.model.assemble(joints, pose, command, jnp.asarray([0.0, FAR, 0.0]).at[:2].add(self._observe(s0)[:2]))
+        return np.asarray(self._observe(s0), float)
