@@ -94,7 +94,7 @@ class IpoptMPC:
     ``last_stats`` describes the last call (status, success, iterations, solve time, objective);
     ``solve_times`` and ``n_failures`` cover the calls since :meth:`reset`. Subclasses pose the
     NLP differently (:class:`transmpc_mjx.mpc.mjx_ipopt.MjxIpoptMPC`) by overriding
-    :meth:`_prepare`, :meth:`_solver` and :meth:`_pack`; warm start, guesses and failure handling
+    :meth:`_prepare`, :meth:`_solver`, :meth:`_parameters` and :meth:`_pack`; warm start, guesses and failure handling
     are shared.
     """
 
@@ -156,6 +156,10 @@ class IpoptMPC:
         states = np.asarray(rollout(state, actions.T), float).T
         return np.concatenate([actions, states], axis=1).ravel()
 
+    def _parameters(self, state, reference) -> np.ndarray:
+        """The NLP's parameter vector of one problem."""
+        return np.concatenate([state, reference.ravel()])
+
     def _guesses(self, state, horizon: int) -> list[np.ndarray]:
         """Initial guesses: the previous actions shifted by one step (else zero input), then random
         draws in the box; states are always simulated from the current state, so guesses are feasible."""
@@ -176,7 +180,7 @@ class IpoptMPC:
         state, reference = check_inputs(state, reference, self.plant.n_x, self.plant.n_ref, self.n_max)
         horizon = len(reference)
         solver, lbw, ubw = self._solver(horizon)[:3]
-        p = np.concatenate([state, reference.ravel()])
+        p = self._parameters(state, reference)
         best, iterations, start = None, 0, time.perf_counter()
         for w0 in self._guesses(state, horizon):
             sol = solver(x0=w0, p=p, lbx=lbw, ubx=ubw, lbg=0, ubg=0)

@@ -2,19 +2,26 @@
 
 Single shooting over the N actions: the decision vector is U = [u_0, ..., u_{N-1}] with the input
 box as its bounds, and the objective is V(U) = ``transmpc_mjx.cost.rollout_cost`` from
-``plant.embed(state)``, the function training minimises. JAX computes V and dV/d(U, p) in one
-compiled ``value_and_grad`` per horizon (p = [state, reference rows], the NLP's parameters);
-CasADi sees it as a :class:`casadi.Callback` whose reverse sensitivity returns that gradient, and
-IPOPT runs with a limited-memory (L-BFGS) Hessian, so no second derivatives of the physics are
-needed. Warm start, initial guesses, options and failure handling are those of
-:class:`~transmpc_mjx.mpc.ipopt.IpoptMPC`.
+``plant.embed(state)``, the function training minimises. JAX compiles, once per horizon, V alone
+(for IPOPT's trial points) and V with dV/dU (at accepted points); CasADi sees them as a
+:class:`casadi.Callback` whose reverse sensitivity returns that gradient, and IPOPT runs with a
+limited-memory (L-BFGS) Hessian, so no second derivatives of the physics are needed. Warm start,
+initial guesses, options and failure handling are those of :class:`~transmpc_mjx.mpc.ipopt.IpoptMPC`.
+
+dV/dU is computed in forward mode (N * n_u tangents through one rollout): for the MJX vehicle on
+the CPU at N = 20 it takes 31 ms against 70 ms in reverse mode through MuJoCo's sub-steps.
 
 Precision: float64 when the plant runs in it (MJX plants built inside ``jax.enable_x64(True)``),
-else float32, the precision it was built in. In float32 the rounding of V (relative ~1e-7 over a
-sum of N stage costs) leaves IPOPT's scaled optimality error stuck near 1e-6, so the tolerance is
-raised to at least :data:`FLOAT32_TOL` there.
+else float32, the precision it was built in. In float32 the rounding of V and of its gradient
+through MuJoCo's sub-steps (gradient noise ~1e-4 for the vehicle) keeps IPOPT's optimality error
+far above the default 1e-8, so the tolerance is raised to at least :data:`FLOAT32_TOL` there.
+Measured on the MJX vehicle at N = 5 from five training resets: with tolerance 1e-5, four of five
+solves ran to 1000 iterations; with 1e-4 all converged in 12-30 iterations, to plans within 4e-4
+of the float64 optimum and V within 2e-8 of it.
 """
 from __future__ import annotations
+
+from functools import cache
 
 import casadi as ca
 import jax
@@ -25,7 +32,7 @@ from transmpc_mjx.cost import rollout_cost
 from transmpc_mjx.mpc.ipopt import IpoptMPC
 from transmpc_mjx.plants.base import Plant
 
-FLOAT32_TOL = 1e-5
+FLOAT32_TOL = 1e-4
 
 
 def runs_in_float64(plant: Plant) -> bool:
@@ -42,41 +49,82 @@ def runs_in_float64(plant: Plant) -> bool:
     return out.dtype == jnp.float64
 
 
-class CostCallback(ca.Callback):
-    """V(U, p) of one horizon for CasADi, with its reverse sensitivity, both from one JAX
-    ``value_and_grad`` (the last point is cached: IPOPT asks for V and dV at the same U)."""
+@cache
+def compiled_cost(plant: Plant, horizon: int, x64: bool):
+    """``(V, V_and_gradient)`` of horizon N, jit-compiled: ``V(w, state, reference)`` with
+    w = U flattened (N * n_u,), and ``V_and_gradient`` returning (V, dV/dw). Cached per plant
+    object, so every controller on that plant (and its lenient copies) shares one compilation."""
+    n_u = plant.n_u
 
-    def __init__(self, name: str, value_and_grad, n_w: int, n_p: int, x64: bool):
+    def cost(w, state, reference):
+        return rollout_cost(plant, plant.embed(state), w.reshape(horizon, n_u), reference, horizon)[0]
+
+    def cost_and_gradient(w, state, reference):
+        gradient, value = jax.jacfwd(lambda w: (cost(w, state, reference),) * 2, has_aux=True)(w)
+        return value, gradient
+
+    with jax.enable_x64(x64):  # compile now, not inside the first timed solve
+        functions = jax.jit(cost), jax.jit(cost_and_gradient)
+        args = jnp.zeros(horizon * n_u), jnp.zeros(plant.n_x), jnp.zeros((horizon, plant.n_ref))
+        for function in functions:
+            jax.block_until_ready(function(*args))
+    return functions
+
+
+class CostCallback(ca.Callback):
+    """V(U) of one horizon for CasADi, on the problem (state, reference) set by :meth:`pose`,
+    with its reverse sensitivity; the last point is cached, since IPOPT asks for V and dV at
+    each accepted point.
+
+    Args:
+      plant: the model and cost to roll through.
+      horizon: N.
+      x64: evaluate in float64 (else float32).
+    """
+
+    def __init__(self, plant: Plant, horizon: int, x64: bool):
         ca.Callback.__init__(self)
-        self._value_and_grad, self._sizes, self._x64 = value_and_grad, (n_w, n_p), x64
-        self._cached = (None, None)
+        self.n_w, self.x64 = horizon * plant.n_u, x64
+        self._cost, self._cost_and_gradient = compiled_cost(plant, horizon, x64)
+        self._problem, self._key, self._cached = None, None, {}
         self._reverse = None
-        self.construct(name, {})
+        self.construct(f"mjx_cost_{horizon}", {})
+
+    def pose(self, state, reference) -> None:
+        """Set the problem (state (n_x,), reference (N, n_ref)) that V is evaluated on."""
+        with jax.enable_x64(self.x64):
+            self._problem = (jnp.asarray(state), jnp.asarray(reference))
+        self._key, self._cached = None, {}
+
+    def evaluate(self, w, gradient: bool) -> dict:
+        """``{"V": V}`` at w, with ``"dV"`` (dV/dw, (n_w,)) if ``gradient``."""
+        w = np.asarray(w, float).ravel()
+        if self._key is None or not np.array_equal(self._key, w):
+            self._key, self._cached = w, {}
+        if "V" not in self._cached or (gradient and "dV" not in self._cached):
+            with jax.enable_x64(self.x64):
+                if gradient:
+                    value, dv = self._cost_and_gradient(jnp.asarray(w), *self._problem)
+                    self._cached["dV"] = np.asarray(dv, float)
+                else:
+                    value = self._cost(jnp.asarray(w), *self._problem)
+            self._cached["V"] = float(value)
+        return self._cached
 
     def get_n_in(self):
-        return 2
+        return 1
 
     def get_n_out(self):
         return 1
 
     def get_sparsity_in(self, i):
-        return ca.Sparsity.dense(self._sizes[i], 1)
+        return ca.Sparsity.dense(self.n_w, 1)
 
     def get_sparsity_out(self, i):
         return ca.Sparsity.dense(1, 1)
 
-    def evaluate(self, w, p) -> tuple[float, np.ndarray, np.ndarray]:
-        """(V, dV/dw, dV/dp) at a point, from the cache when it is the last one asked for."""
-        key = np.concatenate([np.asarray(w, float).ravel(), np.asarray(p, float).ravel()])
-        if self._cached[0] is None or not np.array_equal(self._cached[0], key):
-            with jax.enable_x64(self._x64):
-                value, (dw, dp) = self._value_and_grad(jnp.asarray(key[:self._sizes[0]]),
-                                                       jnp.asarray(key[self._sizes[0]:]))
-            self._cached = (key, (float(value), np.asarray(dw, float), np.asarray(dp, float)))
-        return self._cached[1]
-
     def eval(self, args):
-        return [self.evaluate(*args)[0]]
+        return [self.evaluate(args[0], gradient=False)["V"]]
 
     def has_reverse(self, nadj):
         return nadj == 1
@@ -87,7 +135,7 @@ class CostCallback(ca.Callback):
 
 
 class _CostReverse(ca.Callback):
-    """Inputs (w, p, V, adj_V), outputs (adj_V dV/dw, adj_V dV/dp)."""
+    """Inputs (w, V, adj_V), output adj_V * dV/dw."""
 
     def __init__(self, name: str, cost: CostCallback, opts: dict):
         ca.Callback.__init__(self)
@@ -95,22 +143,20 @@ class _CostReverse(ca.Callback):
         self.construct(name, opts)
 
     def get_n_in(self):
-        return 4
+        return 3
 
     def get_n_out(self):
-        return 2
+        return 1
 
     def get_sparsity_in(self, i):
-        return ca.Sparsity.dense(self._cost._sizes[i], 1) if i < 2 else ca.Sparsity.dense(1, 1)
+        return ca.Sparsity.dense(self._cost.n_w if i == 0 else 1, 1)
 
     def get_sparsity_out(self, i):
-        return ca.Sparsity.dense(self._cost._sizes[i], 1)
+        return ca.Sparsity.dense(self._cost.n_w, 1)
 
     def eval(self, args):
-        w, p, _, seed = args
-        _, dw, dp = self._cost.evaluate(w, p)
-        seed = float(seed)
-        return [seed * dw, seed * dp]
+        w, _, seed = args
+        return [float(seed) * self._cost.evaluate(w, gradient=True)["dV"]]
 
 
 class MjxIpoptMPC(IpoptMPC):
@@ -123,31 +169,27 @@ class MjxIpoptMPC(IpoptMPC):
     def _prepare(self) -> None:
         self.x64 = runs_in_float64(self.plant)
 
-    def value_and_grad(self, horizon: int):
-        """The compiled ``(U (N*n_u,), p) -> (V, (dV/dU, dV/dp))`` of horizon N (built on first use)."""
+    def cost(self, horizon: int) -> CostCallback:
+        """The cost callback of horizon N (built and compiled on first use)."""
         return self._solver(horizon)[3]
 
     def _solver(self, horizon: int):
-        """The cached IPOPT solver of horizon N, its bounds, and its JAX cost with gradient."""
+        """The cached IPOPT solver of horizon N, its bounds and its cost callback."""
         if horizon not in self._solvers:
-            plant, n_u, n_x = self.plant, self.plant.n_u, self.plant.n_x
-
-            def cost(w, p):
-                reference = p[n_x:].reshape(horizon, plant.n_ref)
-                return rollout_cost(plant, plant.embed(p[:n_x]), w.reshape(horizon, n_u), reference, horizon)[0]
-
-            value_and_grad = jax.jit(jax.value_and_grad(cost, argnums=(0, 1)))
-            n_w, n_p = horizon * n_u, n_x + horizon * plant.n_ref
-            callback = CostCallback(f"mjx_cost_{horizon}", value_and_grad, n_w, n_p, self.x64)
-            w, p = ca.MX.sym("w", n_w), ca.MX.sym("p", n_p)
+            callback = CostCallback(self.plant, horizon, self.x64)
+            w = ca.MX.sym("w", callback.n_w)
             settings = self.options.solver_settings()
             if not self.x64:
                 settings["ipopt.tol"] = max(self.options.tol, FLOAT32_TOL)
-            solver = ca.nlpsol(f"mjx_mpc_{horizon}", "ipopt", {"x": w, "p": p, "f": callback(w, p)},
-                               {**settings, "ipopt.hessian_approximation": "limited-memory"})
-            lbw, ubw = np.tile(self._low, horizon), np.tile(self._high, horizon)
-            self._solvers[horizon] = (solver, lbw, ubw, value_and_grad, callback)
+            settings.update({"ipopt.hessian_approximation": "limited-memory",
+                             "ipopt.limited_memory_max_history": callback.n_w})  # 6 by default: 30-50% more iterations
+            solver = ca.nlpsol(f"mjx_mpc_{horizon}", "ipopt", {"x": w, "f": callback(w)}, settings)
+            self._solvers[horizon] = (solver, np.tile(self._low, horizon), np.tile(self._high, horizon), callback)
         return self._solvers[horizon]
+
+    def _parameters(self, state, reference) -> np.ndarray:
+        self.cost(len(reference)).pose(state, reference)
+        return np.zeros(0)
 
     def _pack(self, state, actions) -> np.ndarray:
         return np.asarray(actions, float).ravel()
