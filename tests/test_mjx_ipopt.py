@@ -51,17 +51,34 @@ def problems(analytic):
     return np.asarray(states, float), windows[:, 1:N + 1], table
 
 
+def central_differences(function, U, h: float = 1e-6) -> np.ndarray:
+    """dV/dU of a float64 scalar function by central differences (error ~h^2 |V'''| / 6 plus V's rounding
+    through MJX, ~1e-14 V, over h: about 1e-8 for these V ~ 1)."""
+    basis = np.eye(U.size).reshape(U.size, *U.shape)
+    return np.array([(function(U + h * e) - function(U - h * e)) / (2 * h) for e in basis]).reshape(U.shape)
+
+
 @pytest.fixture(scope="module")
-def own_cost(mjx_vehicle):
-    """V and dV/dU on the MJX vehicle by reverse mode, apart from the solver (float64)."""
+def own_rollout(mjx_vehicle):
+    """``(U, x, R) -> (V, predicted states)`` on the MJX vehicle, compiled apart from the solver
+    (float64). The independent gradients below are its central differences: a reverse-mode
+    gradient through MJX would cost the test about 30 s more of compilation."""
     with jax.enable_x64(True):
-        function = jax.jit(jax.value_and_grad(
-            lambda U, x, R: rollout_cost(mjx_vehicle, mjx_vehicle.embed(x), U, R, N)[0]))
+        function = jax.jit(lambda U, x, R: rollout_cost(mjx_vehicle, mjx_vehicle.embed(x), U, R, N))
 
     def evaluate(U, x, R):
         with jax.enable_x64(True):
-            value, gradient = function(jnp.asarray(U), jnp.asarray(x), jnp.asarray(R))
-        return float(value), np.asarray(gradient)
+            value, states = function(jnp.asarray(U), jnp.asarray(x), jnp.asarray(R))
+        return float(value), np.asarray(states)
+    return evaluate
+
+
+@pytest.fixture(scope="module")
+def own_cost(own_rollout):
+    """``(U, x, R) -> (V, dV/dU)`` from :func:`own_rollout`."""
+    def evaluate(U, x, R):
+        value = lambda U: own_rollout(U, x, R)[0]
+        return value(U), central_differences(value, np.asarray(U, float))
     return evaluate
 
 
@@ -95,9 +112,9 @@ def test_precision_follows_the_plant(analytic):
 
 
 def test_solution_is_first_order_optimal_on_its_own_model(mjx_vehicle, solved):
-    """The projected gradient of V (reverse mode, apart from the solver's forward-mode gradient)
-    vanishes at the plan: below 1e-6 (IPOPT's tolerance 1e-8 on the scaled error; measured
-    <= 1e-7, the largest where IPOPT stopped at its acceptable level 1e-6)."""
+    """The projected gradient of V (``own_cost``, apart from the solver) vanishes at the plan:
+    below 1e-6 (IPOPT's tolerance 1e-8 on the scaled error; measured <= 1e-7, the largest where
+    IPOPT stopped at its acceptable level 1e-6)."""
     low, high = np.asarray(mjx_vehicle.u_low), np.asarray(mjx_vehicle.u_high)
     for row in solved[1]:
         U, (_, gradient) = row["U"], row["own"]
@@ -130,10 +147,10 @@ def test_same_solution_as_the_analytic_ipopt_on_the_analytic_model(analytic, pro
         np.testing.assert_allclose(shooting(x, R), multiple(x, R), atol=1e-5, rtol=0)
 
 
-def test_callback_gradient_matches_central_differences(solved, problems, own_cost):
+def test_callback_gradient_matches_central_differences(mjx_vehicle, solved, problems, own_rollout):
     """The reverse sensitivity CasADi gets from the callback (through ``ca.gradient``) equals central
-    differences of the callback's own value (h = 1e-6 in float64: error ~h^2 V''' + 1e-16 / h,
-    below 1e-7 here), and the value is the independent rollout's."""
+    differences of the callback's own value (to 1e-7, :func:`central_differences`) at random
+    plans, and the value is the independent rollout's."""
     mpc, _ = solved
     states, references, _ = problems
     callback = mpc.cost(N)
@@ -142,31 +159,26 @@ def test_callback_gradient_matches_central_differences(solved, problems, own_cos
     rng = np.random.default_rng(0)
     for x, R in zip(states[:2], references[:2]):
         callback.pose(x, R)
-        U = rng.uniform(mpc._low, mpc._high, (N, 2))
-        h, basis = 1e-6, np.eye(N * 2)
-        central = np.array([(float(callback(U.ravel() + h * e)) - float(callback(U.ravel() - h * e))) / (2 * h)
-                            for e in basis])
-        np.testing.assert_allclose(np.asarray(gradient(U.ravel())).ravel(), central, rtol=1e-6, atol=1e-7)
-        value, reverse = own_cost(U, x, R)
-        assert np.isclose(float(callback(U.ravel())), value, rtol=1e-12)
-        np.testing.assert_allclose(np.asarray(gradient(U.ravel())).ravel(), reverse.ravel(), rtol=1e-9, atol=1e-12)
+        U = rng.uniform(mjx_vehicle.u_low, mjx_vehicle.u_high, (N, 2)).ravel()
+        central = central_differences(lambda U: float(callback(U)), U)
+        np.testing.assert_allclose(np.asarray(gradient(U)).ravel(), central, rtol=1e-6, atol=1e-7)
+        assert np.isclose(float(callback(U)), own_rollout(U.reshape(N, 2), x, R)[0], rtol=1e-12)
 
 
-def test_warm_start_takes_fewer_iterations(mjx_vehicle, problems):
+def test_warm_start_takes_fewer_iterations(mjx_vehicle, problems, own_rollout):
     """Along three closed-loop steps on the MJX plant, starting from the previous plan shifted by
     one step takes fewer IPOPT iterations than starting from zero input (same plans)."""
     _, _, table = problems
-    step = jax.jit(mjx_vehicle.step)
     iterations, plans = {}, {}
     for warm in (True, False):
         mpc = MjxIpoptMPC(mjx_vehicle, N, IpoptOptions(warm_start=warm))
         iterations[warm], plans[warm] = [], []
-        with jax.enable_x64(True):
-            s = mjx_vehicle.embed(jnp.asarray(mjx_vehicle.initial_state(table[0]) + [0.0, 0.3, 0.05, 0.0, 0.0, 0.0]))
-            for k in range(3):
-                plans[warm].append(mpc(np.asarray(mjx_vehicle.observe(s)), table[k + 1: k + 1 + N]))
-                iterations[warm].append(mpc.last_stats["iterations"])
-                s = step(s, jnp.asarray(plans[warm][-1][0]))
+        x = mjx_vehicle.initial_state(table[0]) + [0.0, 0.3, 0.05, 0.0, 0.0, 0.0]
+        for k in range(3):
+            reference = table[k + 1: k + 1 + N]
+            plans[warm].append(mpc(x, reference))
+            iterations[warm].append(mpc.last_stats["iterations"])
+            x = own_rollout(plans[warm][-1], x, reference)[1][0]  # x_{k+1}: the MJX step of u_k from x_k
     assert iterations[True][0] == iterations[False][0]  # the first solve has no previous plan
     assert sum(iterations[True][1:]) < sum(iterations[False][1:]), iterations
     np.testing.assert_allclose(plans[True], plans[False], atol=1e-4)
