@@ -106,9 +106,12 @@ def test_ipopt_for_picks_the_plants_own_model(analytic, mjx_vehicle):
 
 
 def test_precision_follows_the_plant(analytic):
-    """An MJX plant built in float32 cannot run in float64 (its model's arrays are float32)."""
+    """An MJX plant built in float32 cannot run in float64 (its model's arrays are float32); a
+    plant stepped on the host (the contact twin) is refused by name."""
     assert not runs_in_float64(get_plant("vehicle", "mjx"))
     assert runs_in_float64(analytic)
+    with pytest.raises(ValueError, match="'vehicle': JAX cannot trace its step"):
+        ipopt_for(get_plant("vehicle", "contact"), N)
 
 
 def test_solution_is_first_order_optimal_on_its_own_model(mjx_vehicle, solved):

@@ -39,14 +39,23 @@ def runs_in_float64(plant: Plant) -> bool:
     """Whether the plant's step runs in float64 under ``jax.enable_x64`` (traced, not compiled).
 
     An MJX plant built in float32 fixes its model's arrays to float32, and its sub-step loop then
-    refuses a float64 state (TypeError); analytic steps follow their inputs' dtype.
+    refuses a float64 state; analytic steps follow their inputs' dtype. Raises ValueError if JAX
+    cannot trace the step at all (a host-side step, such as a contact twin's).
     """
+    def probe():
+        return jax.eval_shape(plant.step, plant.embed(jnp.zeros(plant.n_x)), jnp.zeros(plant.n_u))
+
     with jax.enable_x64(True):
         try:
-            out = jax.eval_shape(plant.step, plant.embed(jnp.zeros(plant.n_x)), jnp.zeros(plant.n_u))
-        except TypeError:
-            return False
-    return out.dtype == jnp.float64
+            return probe().dtype == jnp.float64
+        except Exception:  # noqa: BLE001 (whatever fails in float64, the float32 trace decides)
+            pass
+    try:
+        probe()
+    except Exception as error:  # noqa: BLE001
+        raise ValueError(f"plant {plant.name!r}: JAX cannot trace its step ({type(error).__name__}); IPOPT on a "
+                         "plant's step needs a JAX step (analytic or MJX), not a host-side one") from None
+    return False
 
 
 @cache
