@@ -221,6 +221,8 @@ def test_paths_are_scaled_and_placed(plants):
     np.testing.assert_allclose(arm_table[0, :2], start[:2])
     np.testing.assert_allclose(arm_table[:, 3], 0.1)   # 5 m/s at 1:50
     np.testing.assert_allclose(arm_table[1, 0] - arm_table[0, 0], 0.1 * arm.dt, rtol=1e-9)
+    placed = arm.reference_from_path.__self__.place_path(resolve_path("sine", 200, arm.dt))  # the distance metric's curve
+    np.testing.assert_allclose(placed.curve, resolve_path("sine", 200, arm.dt).curve * 0.02 + start[:2])
     # training draws the library's reference family, scaled
     key = jax.random.PRNGKey(0)
     ours, library = jax.jit(lambda k: (rover.sample_training_reference(k, 50), references.sample_training_path(
@@ -231,16 +233,20 @@ def test_paths_are_scaled_and_placed(plants):
 @pytest.mark.parametrize("name", ["rover", "arm"])
 def test_train_cli_on_a_file_robot_lowers_the_cost(tmp_path, name):
     """``python -m train --plant mjcf/examples/<robot>.toml --dynamics mjx`` on the tiny preset
-    (one chunk): the fixed evaluation cost falls, the closed loop on the validation paths is
-    logged, and the run folder loads as a controller whose actions lie in the input box."""
+    (one chunk): the fixed evaluation cost falls, the closed-loop cost on the validation paths
+    falls to less than half, and the run folder loads as a controller whose actions lie in the
+    input box. (The rover's short-horizon evaluation cost is mostly the reset offsets no 8-step
+    plan can remove, so the closed loop is the clearer measure of what it learnt.)"""
     from transmpc_mjx.cli.train import main
 
     out = tmp_path / "run"
     assert main(["--plant", str(EXAMPLES / f"{name}.toml"), "--dynamics", "mjx", "--preset", "tiny", "--steps", "100",
                  "--out", str(out), "--no-summary"]) == 0
     log = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
-    assert log[-1]["eval_cost_per_step"] < 0.7 * log[0]["eval_cost_per_step"]
-    assert all(np.isfinite(log[-1][f"val_J/{path}/N5"]) for path in ("arc", "s-curve", "lane-change"))
+    assert log[-1]["eval_cost_per_step"] < log[0]["eval_cost_per_step"]
+    closed_loop = [{k: v for k, v in entry.items() if k.startswith("val_J/")} for entry in (log[0], log[-1])]
+    assert len(closed_loop[0]) == 5 and closed_loop[0].keys() == closed_loop[1].keys()
+    assert sum(closed_loop[1].values()) < 0.5 * sum(closed_loop[0].values())
     controller = load_controller(out)
     plant = controller.plant
     table = plant.reference_from_path(resolve_path("sine", 20, plant.dt), 20)

@@ -17,7 +17,7 @@ import numpy as np
 from transmpc_mjx import references
 from transmpc_mjx.plants.spec.model import SpecModel
 
-FAR = 100.0          # m: the stand-in obstacle of a state without one (its cost: zero, or 1e-4 beta^2 smoothed)
+FAR = 100.0          # m: the stand-in obstacle of a state without one (its cost: zero, or w beta^4 / 10^4 smoothed)
 DISTANCE_EPS = 1e-6  # m^2: sqrt(d^2 + eps) keeps the clearance's gradient finite at zero distance
 START_CLEARANCE = 0.3  # m: a training obstacle closer than this to the start is replaced by none
 
@@ -130,10 +130,14 @@ class SpecTask:
         scale = self.spec.path_scale
         return rows * xp.asarray([scale, scale, 1.0, scale]) + xp.asarray([*self.origin, 0.0, 0.0])
 
+    def place_path(self, path: references.Path) -> references.Path:
+        """``path`` as this robot tracks it: its rows and its curve (the distance metric's) placed."""
+        curve = self.place(np.c_[path.curve, np.zeros((len(path.curve), 2))])[:, :2]
+        return references.Path(name=path.name, dt=path.dt, rows=self.place(np.asarray(path.rows, float)), curve=curve)
+
     def reference_from_path(self, path: references.Path, n_rows: int) -> np.ndarray:
-        if self.spec.kind != "path":
-            raise ValueError(f"plant {self.spec.name!r} tracks set-points, not paths")
-        return self.place(references.extend_rows(path.rows, n_rows, path.dt))
+        placed = self.place_path(path)
+        return references.extend_rows(placed.rows, n_rows, placed.dt)
 
     def sample_training_reference(self, key, length):
         spec = self.spec
