@@ -206,7 +206,8 @@ class Plant:
     Built by :func:`compose`; every attribute is the model's or the task's (see :class:`Model`
     and :class:`Task`), ``name`` is the task's, ``dynamics_kind`` the model's kind and ``extra``
     records the task kind (``"task"``), the cost options and the model's facts. A plant built
-    directly from these fields gets its ``model`` and ``task`` from them.
+    directly from these fields gets its ``model`` and ``task`` from them. ``dataclasses.replace``
+    changes the flat view only: to change a part, compose the plant again.
     """
 
     name: str
