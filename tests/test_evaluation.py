@@ -7,6 +7,7 @@ import sys
 import numpy as np
 import pytest
 
+from transmpc_mjx import load_controller
 from transmpc_mjx.cli.eval import main
 from transmpc_mjx.evaluation.accuracy import accuracy_set, compare, ipopt_optima
 from transmpc_mjx.evaluation.closed_loop_study import run_closed_loop
@@ -242,6 +243,14 @@ def cartpole_run(tmp_path_factory):
     assert train_main(["--plant", "cartpole", "--preset", "tiny", "--steps", "100", "--out", str(out),
                        "--no-summary"]) == 0
     return out
+
+
+def test_train_cli_on_the_example_spec_lowers_the_cost(cartpole_run):
+    """``python -m train --plant cartpole`` (the shipped spec by name, its MJX model; tiny preset,
+    one chunk): the fixed evaluation cost after training is below the untrained policy's."""
+    log = [json.loads(line) for line in (cartpole_run / "log.jsonl").read_text().splitlines()]
+    assert load_controller(cartpole_run).plant.name == "cartpole"
+    assert log[-1]["eval_cost_per_step"] < 0.9 * log[0]["eval_cost_per_step"]
 
 
 def test_eval_all_runs_every_study_on_a_spec_plant(cartpole_run, tmp_path, capsys):

@@ -253,16 +253,3 @@ def test_train_cli_on_a_file_robot_lowers_the_cost(tmp_path, name):
     actions = controller(plant.initial_state(table[0]), table[1:9])
     assert actions.shape == (8, 2)
     assert np.all(actions >= np.asarray(plant.u_low)) and np.all(actions <= np.asarray(plant.u_high))
-
-
-def test_train_cli_on_the_example_spec_lowers_the_cost(tmp_path):
-    """``python -m train --plant cartpole --dynamics mjx`` (the shipped spec by name; tiny preset,
-    one chunk): the fixed evaluation cost after training is below the untrained policy's."""
-    from transmpc_mjx.cli.train import main
-
-    out = tmp_path / "run"
-    assert main(["--plant", "cartpole", "--dynamics", "mjx", "--preset", "tiny", "--steps", "100",
-                 "--out", str(out), "--no-summary"]) == 0
-    log = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
-    assert load_controller(out).plant.name == "cartpole"
-    assert log[-1]["eval_cost_per_step"] < 0.9 * log[0]["eval_cost_per_step"]
