@@ -107,21 +107,23 @@ def distance_to_curve(points: np.ndarray, curve: np.ndarray) -> np.ndarray:
     return np.sqrt(((points[:, None] - nearest) ** 2).sum(-1)).min(axis=1)
 
 
-def tracking_metrics(plant: Plant, trajectory: Trajectory, curve: np.ndarray) -> dict:
-    """The closed-loop metrics over x_1..x_n against r_1..r_n: dy, dist, J, C, and diagnostics."""
-    from transmpc_mjx.ops import JAX_OPS
-
+def cost_metrics(plant: Plant, trajectory: Trajectory) -> dict:
+    """The closed-loop metrics that need no path, over x_1..x_n against r_1..r_n: J (the summed
+    stage cost), C (its effort part), the share of steps with an input at its bound, finiteness."""
     xs, us, refs = trajectory.states[1:], trajectory.actions, trajectory.reference[1:]
-    stage = np.asarray(jax.vmap(lambda x, r, u: plant.stage_cost(x, r, u, JAX_OPS))(
-        jnp.asarray(xs), jnp.asarray(refs), jnp.asarray(us)), float)
-    lateral = np.abs(xs[:, 1] - refs[:, 1])
-    dist = distance_to_curve(xs[:, :2], curve)
+    stage = np.asarray(jax.vmap(plant.jax_cost)(jnp.asarray(xs), jnp.asarray(refs), jnp.asarray(us)), float)
     low, high = np.asarray(plant.u_low), np.asarray(plant.u_high)
     at_bounds = np.isclose(us, low, atol=1e-3 * (high - low)) | np.isclose(us, high, atol=1e-3 * (high - low))
-    weights = np.asarray(plant.input_weights)
-    return {
-        "dy": float(lateral.mean()), "dist": float(dist.mean()), "J": float(stage.sum()),
-        "C": float((weights * us**2).sum()), "max_dy": float(lateral.max()), "max_dist": float(dist.max()),
-        "time_at_bounds": float(at_bounds.any(axis=1).mean()),
-        "finite": bool(np.all(np.isfinite(xs))),
-    }
+    return {"J": float(stage.sum()), "C": float((np.asarray(plant.input_weights) * us**2).sum()),
+            "time_at_bounds": float(at_bounds.any(axis=1).mean()), "finite": bool(np.all(np.isfinite(xs)))}
+
+
+def tracking_metrics(plant: Plant, trajectory: Trajectory, curve: np.ndarray) -> dict:
+    """The closed-loop metrics over x_1..x_n against r_1..r_n: dy, dist, and :func:`cost_metrics`."""
+    xs, refs = trajectory.states[1:], trajectory.reference[1:]
+    lateral = np.abs(xs[:, 1] - refs[:, 1])
+    dist = distance_to_curve(xs[:, :2], curve)
+    cost = cost_metrics(plant, trajectory)
+    return {"dy": float(lateral.mean()), "dist": float(dist.mean()), "J": cost["J"], "C": cost["C"],
+            "max_dy": float(lateral.max()), "max_dist": float(dist.max()),
+            "time_at_bounds": cost["time_at_bounds"], "finite": cost["finite"]}

@@ -6,7 +6,7 @@ failed solve does not abort the run but is counted in the metrics (``solver_fail
 
 A path task runs on paths and is scored by the tracking metrics (dy, dist, J, C); a set-point
 task has no paths: it runs on references drawn from its own training sampler, seeded
-(:func:`reference_runs`), and is scored by the metrics that need no path (J, C, :func:`cost_metrics`).
+(:func:`reference_runs`), and is scored by the metrics that need no path (J, C, ``closed_loop.cost_metrics``).
 """
 from __future__ import annotations
 
@@ -15,7 +15,8 @@ import jax.numpy as jnp
 import numpy as np
 from tqdm import tqdm
 
-from transmpc_mjx.closed_loop import N_STEPS, Trajectory, simulate_controller, simulate_policy, tracking_metrics
+from transmpc_mjx.closed_loop import (N_STEPS, Trajectory, cost_metrics, simulate_controller, simulate_policy,
+                                      tracking_metrics)
 from transmpc_mjx.controller import LEARNED, HorizonSet
 from transmpc_mjx.mpc import IpoptMPC
 from transmpc_mjx.plants.base import Plant
@@ -88,19 +89,8 @@ def reference_runs(plant: Plant, paths, n_rows: int, draws: int = 2, seed: int =
     return [(path.name, plant.reference_from_path(path, n_rows), path.curve) for path in resolved]
 
 
-def cost_metrics(plant: Plant, trajectory: Trajectory) -> dict:
-    """The closed-loop metrics that need no path, over x_1..x_n against r_1..r_n: J (the summed
-    stage cost), C (its effort part), the share of steps with an input at its bound, finiteness."""
-    xs, us, refs = trajectory.states[1:], trajectory.actions, trajectory.reference[1:]
-    stage = np.asarray(jax.vmap(plant.jax_cost)(jnp.asarray(xs), jnp.asarray(refs), jnp.asarray(us)), float)
-    low, high = np.asarray(plant.u_low), np.asarray(plant.u_high)
-    at_bounds = np.isclose(us, low, atol=1e-3 * (high - low)) | np.isclose(us, high, atol=1e-3 * (high - low))
-    return {"J": float(stage.sum()), "C": float((np.asarray(plant.input_weights) * us**2).sum()),
-            "time_at_bounds": float(at_bounds.any(axis=1).mean()), "finite": bool(np.all(np.isfinite(xs)))}
-
-
 def run_metrics(plant: Plant, trajectory: Trajectory, curve) -> dict:
-    """The tracking metrics of a run on a path (``closed_loop.tracking_metrics``), else :func:`cost_metrics`."""
+    """The tracking metrics of a run on a path (``closed_loop.tracking_metrics``), else ``closed_loop.cost_metrics``."""
     return cost_metrics(plant, trajectory) if curve is None else tracking_metrics(plant, trajectory, curve)
 
 

@@ -2,7 +2,7 @@
 obstacle scenarios for an obstacle task, or the cost on drawn references for a set-point task."""
 from __future__ import annotations
 
-from transmpc_mjx.closed_loop import N_STEPS, simulate_policy, tracking_metrics
+from transmpc_mjx.closed_loop import N_STEPS, cost_metrics, simulate_policy, tracking_metrics
 from transmpc_mjx.policies import Policy
 from transmpc_mjx.references import BUILTIN_PATHS, builtin_path
 
@@ -46,7 +46,7 @@ def obstacle_summary(policy: Policy, params, horizon: int, n_scenarios: int = 10
 def setpoint_summary(policy: Policy, params, horizon: int, draws: int = 3, seed: int = 0) -> list[str]:
     """Closed loops on references drawn from a set-point task (``closed_loop_study.reference_runs``):
     cost J and effort C of each."""
-    from transmpc_mjx.evaluation.closed_loop_study import cost_metrics, reference_runs
+    from transmpc_mjx.evaluation.closed_loop_study import reference_runs
 
     plant = policy.plant
     lines = [f"closed loop, N = {horizon}, {N_STEPS} steps, {draws} drawn references (seed {seed}):"]
