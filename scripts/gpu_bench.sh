@@ -101,7 +101,7 @@ bench train_unroll_bf16 80 core python3 benchmarks/train_throughput.py $Q --pres
 bench batch 60 core python3 benchmarks/batch_throughput.py $Q --run-dir "$CKPT" $BATCH --out "$OUT/batch_throughput.json"
 bench train_mjx 110 core python3 benchmarks/train_throughput.py $Q --preset $PRESET --dynamics mjx $MJX --phases '' \
   --out "$OUT/train_mjx.json" $LOCK
-bench mjx_step 120 named python3 benchmarks/mjx_step.py $Q --preset $PRESET --variants remat forward reverse \
+bench mjx_step 120 named python3 benchmarks/mjx_step.py $Q --preset $PRESET --variants remat forward \
   $MJX_STEP --profile /tmp/profile_mjx_step --out "$OUT/mjx_step.json" $LOCK
 bench mjx_step_wide 120 named python3 benchmarks/mjx_step.py $Q --preset $PRESET --variants remat forward \
   $MJX_STEP --set batch_size=8192 --out "$OUT/mjx_step_wide.json" $LOCK
