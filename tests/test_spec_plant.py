@@ -13,6 +13,8 @@ import numpy as np
 import pytest
 
 from transmpc_mjx import load_controller, references
+from transmpc_mjx.closed_loop import distance_to_curve
+from transmpc_mjx.evaluation.closed_loop_study import reference_runs
 from transmpc_mjx.plants import get_plant
 from transmpc_mjx.plants.mjx_plant import MJCF_DIR
 from transmpc_mjx.plants.spec import load_spec_plant
@@ -221,8 +223,12 @@ def test_paths_are_scaled_and_placed(plants):
     np.testing.assert_allclose(arm_table[0, :2], start[:2])
     np.testing.assert_allclose(arm_table[:, 3], 0.1)   # 5 m/s at 1:50
     np.testing.assert_allclose(arm_table[1, 0] - arm_table[0, 0], 0.1 * arm.dt, rtol=1e-9)
-    placed = arm.reference_from_path.__self__.place_path(resolve_path("sine", 200, arm.dt))  # the distance metric's curve
+    placed = arm.place_path(resolve_path("sine", 200, arm.dt))  # the distance metric's curve
     np.testing.assert_allclose(placed.curve, resolve_path("sine", 200, arm.dt).curve * 0.02 + start[:2])
+    # the closed-loop study measures dist against that curve: the reference's own points lie on it
+    (_, run_table, run_curve), = reference_runs(arm, ["sine"], 200)
+    np.testing.assert_allclose(run_table, arm_table)
+    assert distance_to_curve(run_table[:, :2], run_curve).max() < 1e-4
     # training draws the library's reference family, scaled
     key = jax.random.PRNGKey(0)
     ours, library = jax.jit(lambda k: (rover.sample_training_reference(k, 50), references.sample_training_path(

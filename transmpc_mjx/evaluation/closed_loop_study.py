@@ -71,7 +71,8 @@ def run_one(plant: Plant, controller, table: np.ndarray, horizon: int, n_steps: 
 def reference_runs(plant: Plant, paths, n_rows: int, draws: int = 2, seed: int = 0) -> list[tuple]:
     """``(name, reference table r_0 .. r_{n_rows-1}, path curve or None)`` of each run a study drives.
 
-    A path task: each of ``paths`` (``references.resolve_path``) as the task reads it. A set-point
+    A path task: each of ``paths`` (``references.resolve_path``) as the task reads it, with the
+    curve where the task places the path (``Task.place_path``). A set-point
     task: ``draws`` tables from its training sampler, ``draw-<i>`` from the i-th key of
     ``PRNGKey(seed)`` split ``draws`` ways (``paths`` must be empty: it has none).
     """
@@ -86,7 +87,7 @@ def reference_runs(plant: Plant, paths, n_rows: int, draws: int = 2, seed: int =
     names = [p.name for p in resolved]
     if len(set(names)) != len(names):
         raise ValueError(f"paths must have distinct names, got {names}")
-    return [(path.name, plant.reference_from_path(path, n_rows), path.curve) for path in resolved]
+    return [(path.name, plant.reference_from_path(path, n_rows), plant.place_path(path).curve) for path in resolved]
 
 
 def run_metrics(plant: Plant, trajectory: Trajectory, curve) -> dict:

@@ -19,7 +19,8 @@ def closed_loop_summary(policy: Policy, params, horizon: int | None = None) -> l
     for name in BUILTIN_PATHS:
         path = builtin_path(name, N_STEPS + policy.n_max + 1, plant.dt)
         table = plant.reference_from_path(path, N_STEPS + policy.n_max + 1)
-        metrics = tracking_metrics(plant, simulate_policy(plant, policy, params, table, horizon), path.curve)
+        metrics = tracking_metrics(plant, simulate_policy(plant, policy, params, table, horizon),
+                                   plant.place_path(path).curve)
         lines.append(f"  {name:5s} mean |dy| = {metrics['dy']:.4f} m   dist = {metrics['dist']:.4f} m   "
                      f"J = {metrics['J']:.3f}   C = {metrics['C']:.4f}")
     return lines

@@ -130,6 +130,11 @@ class Model:
             object.__setattr__(self, "step", lambda s, u: dynamics(s, u, JAX_OPS))
 
 
+def path_as_given(path):
+    """The default ``place_path``: the robot tracks the library's path where it lies."""
+    return path
+
+
 @dataclass(frozen=True, eq=False)
 class Task:
     """What a system is asked to do.
@@ -153,6 +158,9 @@ class Task:
       check_state: ``x -> bool`` JAX, False where the state left the task's validity.
       reference_from_path: ``(path: Path, n_rows) -> (n_rows, n_ref)`` numpy reference table
         (path kinds; None for a set-point task).
+      place_path: ``Path -> Path``, the path as this robot tracks it (e.g. scaled and moved to a
+        fixed base's reach): the rows ``reference_from_path`` reads and the curve the distance
+        metrics measure against. The default leaves the path where it is.
       input_weights: the quadratic weights of the actions in the stage cost (effort metric C).
       mirror: the task's reflection symmetry, if it has one (:class:`Mirror`).
       validation_paths: named reference paths (``references.resolve_path``) on which training
@@ -184,6 +192,7 @@ class Task:
     reference_limits: tuple[float, ...] = ()
     obstacles: Obstacles | None = None
     accuracy_set: Callable[..., Any] | None = None
+    place_path: Callable[..., Any] = path_as_given
     options: dict = field(default_factory=dict)
 
     def __post_init__(self):
@@ -235,6 +244,7 @@ class Plant:
     validation_paths: tuple[str, ...] = ()
     state_limits: tuple[float, ...] = ()
     reference_limits: tuple[float, ...] = ()
+    place_path: Callable[..., Any] = path_as_given
     model: Model | None = None
     task: Task | None = None
 
@@ -263,7 +273,7 @@ class Plant:
                 check_state=self.check_state,
                 reference_from_path=self.reference_from_path if kind in PATH_KINDS else None,
                 input_weights=self.input_weights, mirror=self.mirror, validation_paths=self.validation_paths,
-                reference_limits=self.reference_limits))
+                reference_limits=self.reference_limits, place_path=self.place_path))
 
     @property
     def n_x(self) -> int:
@@ -314,4 +324,4 @@ def compose(model: Model, task: Task) -> Plant:
         observe=model.observe, embed=model.embed, input_weights=task.input_weights, dynamics_kind=model.kind,
         extra={"task": task.kind, **task.options, **model.info}, mirror=task.mirror,
         validation_paths=task.validation_paths, state_limits=model.state_limits,
-        reference_limits=task.reference_limits, model=model, task=task)
+        reference_limits=task.reference_limits, place_path=task.place_path, model=model, task=task)

@@ -39,6 +39,7 @@ def load_spec_plant(path: str | Path, **step_options) -> Plant:
         u_low=tuple(spec.u_low), u_high=tuple(spec.u_high), input_weights=tuple(spec.input_weights),
         stage_cost=task.stage_cost, features=task.features,
         reference_from_path=task.reference_from_path if path_task else None,
+        **({"place_path": task.place_path} if path_task else {}),
         sample_training_reference=task.sample_training_reference, sample_initial_state=task.sample_initial_state,
         initial_state=task.initial_state, check_state=lambda x: jnp.all(jnp.isfinite(x)),
         step=model.make_step(**step_options), observe=model.observe, embed=model.embed, dynamics_kind="mjx",
