@@ -16,7 +16,7 @@ import pytest
 from transmpc_mjx.cost import rollout_cost
 from transmpc_mjx.mpc import IpoptFailure, IpoptMPC, IpoptOptions, ipopt_for
 from transmpc_mjx.mpc.mjx_ipopt import MjxIpoptMPC, runs_in_float64
-from transmpc_mjx.plants import get_plant
+from transmpc_mjx.plants import get_plant, resolve
 from transmpc_mjx.plants.vehicle import U_WEIGHTS
 from transmpc_mjx.references import builtin_path
 
@@ -112,6 +112,20 @@ def test_precision_follows_the_plant(analytic):
     assert runs_in_float64(analytic)
     with pytest.raises(ValueError, match="'vehicle': JAX cannot trace its step"):
         ipopt_for(get_plant("vehicle", "contact"), N)
+
+
+def test_a_named_mjx_plant_plans_in_float64():
+    """``resolve`` gives an MJX plant (float32) a float64 twin, and IPOPT plans on it: on the arm
+    example, whose float32 gradients keep IPOPT at its iteration limit, it then converges to the
+    tight tolerance."""
+    arm = resolve("arm")
+    assert not runs_in_float64(arm) and runs_in_float64(arm.in_float64())
+    assert resolve("vehicle").in_float64 is None  # analytic: already exact
+    mpc = ipopt_for(arm, 4, IpoptOptions.tight(1))
+    assert mpc.x64
+    table = arm.reference_from_path(builtin_path("sine", 10, arm.dt), 10)
+    mpc(arm.initial_state(table[0]), table[1:5])
+    assert mpc.last_stats["success"] and mpc.last_stats["iterations"] < 300
 
 
 def test_solution_is_first_order_optimal_on_its_own_model(mjx_vehicle, solved):

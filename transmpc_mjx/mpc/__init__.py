@@ -10,12 +10,17 @@ from transmpc_mjx.plants.base import Plant
 
 def ipopt_for(plant: Plant, n_max: int, options: IpoptOptions | None = None, name: str = "ipopt") -> IpoptMPC:
     """IPOPT MPC on ``plant``'s own model: :class:`IpoptMPC` on its analytic ``dynamics`` when it
-    has them, else :class:`~transmpc_mjx.mpc.mjx_ipopt.MjxIpoptMPC` on its JAX ``step``."""
+    has them, else :class:`~transmpc_mjx.mpc.mjx_ipopt.MjxIpoptMPC` on its JAX ``step``, in
+    float64 where the plant can build itself so (``Plant.in_float64``): in float32 the rounding
+    of MuJoCo's gradients can keep IPOPT from converging at all (the two-link arm example runs
+    to its iteration limit at N = 10; in float64 it converges in about 150 iterations)."""
     options = options or IpoptOptions()
     if plant.dynamics is not None:
         return IpoptMPC(plant, n_max, options, name=name)
-    from transmpc_mjx.mpc.mjx_ipopt import MjxIpoptMPC  # imports casadi and JAX tracing helpers
+    from transmpc_mjx.mpc.mjx_ipopt import MjxIpoptMPC, runs_in_float64  # imports casadi and JAX tracing helpers
 
+    if plant.in_float64 is not None and not runs_in_float64(plant):
+        plant = plant.in_float64()
     return MjxIpoptMPC(plant, n_max, options, name=name)
 
 

@@ -17,7 +17,10 @@ through MuJoCo's sub-steps (gradient noise ~1e-4 for the vehicle) keeps IPOPT's 
 far above the default 1e-8, so the tolerance is raised to at least :data:`FLOAT32_TOL` there.
 Measured on the MJX vehicle at N = 5 from five training resets: with tolerance 1e-5, four of five
 solves ran to 1000 iterations; with 1e-4 all converged in 12-30 iterations, to plans within 4e-4
-of the float64 optimum and V within 2e-8 of it.
+of the float64 optimum and V within 2e-8 of it. In float64 the tolerance is at least
+:data:`LBFGS_TOL`: with the limited-memory Hessian the optimality error stalls just above 1e-10
+(the arm example at N = 4 from its closed-loop start: 1000 iterations at tolerance 1e-10, 79 at
+1e-8, V the same to 1e-15), so the accuracy study's tight 1e-10 would only spend iterations.
 """
 from __future__ import annotations
 
@@ -33,6 +36,7 @@ from transmpc_mjx.mpc.ipopt import IpoptMPC
 from transmpc_mjx.plants.base import Plant
 
 FLOAT32_TOL = 1e-4
+LBFGS_TOL = 1e-8  # the limited-memory Hessian stalls below it; see the module docstring
 
 
 def runs_in_float64(plant: Plant) -> bool:
@@ -188,8 +192,7 @@ class MjxIpoptMPC(IpoptMPC):
             callback = CostCallback(self.plant, horizon, self.x64)
             w = ca.MX.sym("w", callback.n_w)
             settings = self.options.solver_settings()
-            if not self.x64:
-                settings["ipopt.tol"] = max(self.options.tol, FLOAT32_TOL)
+            settings["ipopt.tol"] = max(self.options.tol, LBFGS_TOL if self.x64 else FLOAT32_TOL)
             settings.update({"ipopt.hessian_approximation": "limited-memory",
                              "ipopt.limited_memory_max_history": callback.n_w})  # 6 by default: 30-50% more iterations
             solver = ca.nlpsol(f"mjx_mpc_{horizon}", "ipopt", {"x": w, "f": callback(w)}, settings)

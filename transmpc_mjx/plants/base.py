@@ -216,7 +216,8 @@ class Plant:
     and :class:`Task`), ``name`` is the task's, ``dynamics_kind`` the model's kind and ``extra``
     records the task kind (``"task"``), the cost options and the model's facts. A plant built
     directly from these fields gets its ``model`` and ``task`` from them. ``dataclasses.replace``
-    changes the flat view only: to change a part, compose the plant again.
+    changes the flat view only: to change a part, compose the plant again. ``in_float64``, where
+    set (``naming.resolve`` sets it for MJX plants), builds the same plant again in float64.
     """
 
     name: str
@@ -245,6 +246,7 @@ class Plant:
     state_limits: tuple[float, ...] = ()
     reference_limits: tuple[float, ...] = ()
     place_path: Callable[..., Any] = path_as_given
+    in_float64: Callable[[], "Plant"] | None = None
     model: Model | None = None
     task: Task | None = None
 

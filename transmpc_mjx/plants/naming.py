@@ -16,7 +16,7 @@ composed of the task and the model (``plants.compose``); :func:`list_names` list
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable
 
@@ -137,8 +137,23 @@ def resolve(name: str, dynamics: str | None = None, task_options: dict | None = 
     """The plant ``name`` names (:func:`parse`), composed of its task and model.
 
     ``task_options`` are keyword arguments of the task's factory that shape its training task
-    (for the vehicle: ``reference_family``, ``reset_spread``).
+    (for the vehicle: ``reference_family``, ``reset_spread``). An MJX plant (built in JAX's
+    default float32) can build itself again in float64 (``Plant.in_float64``), for planners
+    that need exact gradients.
     """
+    plant = _build(name, dynamics, task_options)
+    if plant.dynamics_kind != "mjx":
+        return plant
+
+    def in_float64():
+        import jax
+
+        with jax.enable_x64(True):
+            return _build(name, dynamics, task_options)
+    return replace(plant, in_float64=in_float64)
+
+
+def _build(name: str, dynamics: str | None, task_options: dict | None):
     from transmpc_mjx.plants.base import compose
 
     ref = parse(name, dynamics)
