@@ -15,6 +15,9 @@ import pytest
 from transmpc_mjx import load_controller, references
 from transmpc_mjx.closed_loop import distance_to_curve
 from transmpc_mjx.evaluation.closed_loop_study import reference_runs
+from transmpc_mjx.evaluation.obstacles.metrics import clearances
+from transmpc_mjx.evaluation.obstacles.scenarios import make_scenarios
+from transmpc_mjx.evaluation.obstacles.simulation import world_plant, world_state
 from transmpc_mjx.plants import get_plant
 from transmpc_mjx.plants.mjx_plant import MJCF_DIR
 from transmpc_mjx.plants.spec import load_spec_plant
@@ -234,6 +237,24 @@ def test_paths_are_scaled_and_placed(plants):
     ours, library = jax.jit(lambda k: (rover.sample_training_reference(k, 50), references.sample_training_path(
         k, 50, rover.dt, references.make_family({"speed_range": [3.0, 5.0]}))[0]))(key)
     np.testing.assert_allclose(ours, library * jnp.asarray([0.1, 0.1, 1.0, 0.1]), rtol=1e-6)
+
+
+def test_rover_obstacle_scenarios_in_its_own_world(plants):
+    """The rover's ``[obstacle]`` makes an obstacle task the obstacle study reads: its scenarios lie
+    in the rover's world (it starts on the first row, unscaled), and the world plant shows the
+    policy the obstacle of least clearance, with the clearance the metrics compute."""
+    rover = plants["rover"]
+    geometry = rover.task.obstacles
+    assert rover.task.kind == "obstacle_avoidance" and (geometry.ego_radius, geometry.safety_margin) == (0.33, 0.1)
+    assert geometry.reference_speed == pytest.approx(0.4)
+    scenarios = make_scenarios(4, seed=0, task=rover.task)
+    k = max(len(sc.obstacles) for sc in scenarios)
+    world = world_plant(rover, k)
+    for sc in scenarios:
+        x = np.asarray(world.observe(world_state(rover, rover.initial_state(sc.path.rows[0]), sc.obstacles, k)))
+        np.testing.assert_allclose(x[:2], sc.path.rows[0, :2], atol=1e-5)
+        l_c = np.hypot(*x[-3:-1]) - (geometry.ego_radius + x[-1] + geometry.safety_margin)
+        assert l_c == pytest.approx(clearances(x[None, :2], sc.obstacles, geometry)[0], abs=1e-5)
 
 
 @pytest.mark.parametrize("name", ["rover", "arm"])

@@ -64,7 +64,7 @@ class Mirror:
 class Obstacles:
     """The geometry of an obstacle task, which its scenarios, metrics and plots read.
 
-    The task's policy state starts with the robot ``[px, py, phi, v, w]`` and holds one obstacle.
+    The task's policy state starts with the robot's position ``[px, py, ..]`` and holds one obstacle.
 
     Attributes:
       ego_radius: the robot's disc (m); it touches an obstacle of radius r at distance r + ego_radius.
@@ -74,6 +74,8 @@ class Obstacles:
       far: the distance (m) of the stand-in obstacle of a state without one (its cost is zero).
       with_obstacle: ``(robot, centre, radius) -> x``, the policy state of the robot beside that
         obstacle (numpy or JAX).
+      speed_state / turn_rate_state: the policy-state entries (by name) the metrics report as the
+        robot's speed and turn rate.
     """
 
     ego_radius: float
@@ -81,6 +83,8 @@ class Obstacles:
     reference_speed: float
     far: float
     with_obstacle: Callable[..., Any]
+    speed_state: str = "v"
+    turn_rate_state: str = "w"
 
 
 @dataclass(frozen=True, eq=False)

@@ -1,6 +1,6 @@
 """Safety and tracking of obstacle runs (docs/problem.md#differential-drive-robot): per run and
 totals over scenarios. The robot's disc and safety margin are the task's (``Task.obstacles``);
-the metrics read the policy state's robot part ``[px, py, phi, v, w]``."""
+the metrics read the policy state's position ``[px, py, ..]`` and, by name, its speed and turn rate."""
 from __future__ import annotations
 
 import numpy as np
@@ -40,7 +40,8 @@ def obstacle_metrics(plant: Plant, scenario: Scenario, trajectory: Trajectory) -
         "position_error_away": float(np.hypot(*(xs[away, :2] - refs[away, :2]).T).mean()) if away.any() else None,
         "effort": float((np.asarray(plant.input_weights) * us**2).sum()),
         "inputs_in_bounds": bool(np.all((us >= low - tolerance) & (us <= high + tolerance))),
-        "max_abs_v": float(np.abs(xs[:, 3]).max()), "max_abs_w": float(np.abs(xs[:, 4]).max()),
+        "max_abs_v": float(np.abs(xs[:, plant.state_names.index(geometry.speed_state)]).max()),
+        "max_abs_w": float(np.abs(xs[:, plant.state_names.index(geometry.turn_rate_state)]).max()),
         "final_dist": float(dist[-1]), "final_lag": float(lag),
         "returned": bool(dist[-1] < RETURN_TOLERANCE and lag < LAG_TOLERANCE),
         "finite": bool(np.all(np.isfinite(trajectory.states))),

@@ -16,6 +16,7 @@ from transmpc_mjx.evaluation.obstacles.scenarios import (DEFAULT_PLANT, N_STEPS,
 from transmpc_mjx.evaluation.obstacles.simulation import on_host, run_controller, same_task, world_plant
 from transmpc_mjx.mpc import IpoptMPC
 from transmpc_mjx.plants import Plant, resolve
+from transmpc_mjx.references import extend_rows
 
 
 def study_plant(controllers: dict, plant: Plant | str | None = None) -> Plant:
@@ -68,7 +69,9 @@ def run_obstacle_study(controllers: dict, n_scenarios: int = 100, seed: int = 0,
         raise ValueError(f"simulator {simulator.name!r} is not a twin of {plant.name!r}: the tasks differ")
     world = world_plant(simulator, k)
     step_fn = world.step if on_host(simulator) else jax.jit(world.step)
-    tables = np.stack([plant.reference_from_path(sc.path, n_rows) for sc in scenarios])
+    # a scenario's path lies in the robot's world already (drawn with its task's geometry, or the
+    # user's file): its rows are the reference, not placed again as a library path would be
+    tables = np.stack([extend_rows(sc.path.rows, n_rows, sc.path.dt) for sc in scenarios])
     result = {"plant": plant.name, "simulated_on": simulator.dynamics_kind,
               "scenarios": [{"name": sc.name, "obstacles": sc.obstacles.tolist()} for sc in scenarios],
               "n_steps": n_steps, "seed": seed, "summary": {}, "runs": {}, "figures": []}

@@ -20,31 +20,34 @@ from pathlib import Path
 
 import jax.numpy as jnp
 
-from transmpc_mjx.plants.base import Plant
+from transmpc_mjx.plants.base import Model, Plant, Task, compose
 from transmpc_mjx.plants.spec.model import SpecModel
 from transmpc_mjx.plants.spec.schema import PlantSpec, read_spec
 from transmpc_mjx.plants.spec.task import SpecTask
 
 
 def load_spec_plant(path: str | Path, **step_options) -> Plant:
-    """The MJX plant a spec file describes, with its task. ``step_options`` (``gradient``,
-    ``unroll``) choose how the physics step is differentiated (``mjx_plant.make_step``)."""
+    """The MJX plant a spec file describes: its model and its task, composed. ``step_options``
+    (``gradient``, ``unroll``) choose how the physics step is differentiated
+    (``mjx_plant.make_step``)."""
     spec = read_spec(path)
     model = SpecModel(spec)
     task = SpecTask(model)
     path_task = spec.kind == "path"
-    return Plant(
-        name=spec.name, dt=spec.control_dt, state_names=model.state_names, input_names=spec.actuators,
+    mjx_model = Model(
+        name=spec.name, kind="mjx", dt=spec.control_dt, state_names=model.state_names, input_names=spec.actuators,
+        u_low=tuple(spec.u_low), u_high=tuple(spec.u_high), step=model.make_step(**step_options),
+        observe=model.observe, embed=model.embed, info={"xml": str(spec.xml), "substeps": spec.substeps})
+    kind = ("obstacle_avoidance" if spec.obstacle else "path_tracking") if path_task else "setpoint"
+    return compose(mjx_model, Task(
+        name=spec.name, kind=kind, dt=spec.control_dt, state_names=model.state_names, input_names=spec.actuators,
         reference_names=("rx", "ry", "rphi", "rv") if path_task else tuple(f"{j}_target" for j in spec.setpoint_joints),
-        u_low=tuple(spec.u_low), u_high=tuple(spec.u_high), input_weights=tuple(spec.input_weights),
-        stage_cost=task.stage_cost, features=task.features,
+        input_weights=tuple(spec.input_weights), stage_cost=task.stage_cost, features=task.features,
         reference_from_path=task.reference_from_path if path_task else None,
-        **({"place_path": task.place_path} if path_task else {}),
         sample_training_reference=task.sample_training_reference, sample_initial_state=task.sample_initial_state,
         initial_state=task.initial_state, check_state=lambda x: jnp.all(jnp.isfinite(x)),
-        step=model.make_step(**step_options), observe=model.observe, embed=model.embed, dynamics_kind="mjx",
-        validation_paths=spec.validation_paths,
-        extra={"task": "path_tracking" if path_task else "setpoint", "xml": str(spec.xml), "substeps": spec.substeps})
+        validation_paths=spec.validation_paths, obstacles=task.obstacle_geometry(),
+        **({"place_path": task.place_path} if path_task else {})))
 
 
 __all__ = ["PlantSpec", "load_spec_plant", "read_spec"]

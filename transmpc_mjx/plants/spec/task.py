@@ -15,6 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from transmpc_mjx import references
+from transmpc_mjx.plants.base import Obstacles
 from transmpc_mjx.plants.spec.model import SpecModel
 
 FAR = 100.0          # m: the stand-in obstacle of a state without one (its cost: zero, or w beta^4 / 10^4 smoothed)
@@ -79,6 +80,22 @@ class SpecTask:
         o = self.spec.obstacle
         rel = x[self.obstacle_at: self.obstacle_at + 3]
         return jnp.sqrt(rel[0] ** 2 + rel[1] ** 2 + DISTANCE_EPS) - (o.robot_radius + rel[2] + o.margin)
+
+    def obstacle_geometry(self) -> Obstacles | None:
+        """What the obstacle study reads of an ``[obstacle]`` term (None without one): the robot's
+        disc and margin, and scenario paths at the middle of the training family's speeds, placed."""
+        o = self.spec.obstacle
+        if o is None:
+            return None
+        speed = self.spec.path_scale * float(np.mean(self.spec.family.speed_range))
+        return Obstacles(ego_radius=o.robot_radius, safety_margin=o.margin, reference_speed=speed, far=FAR,
+                         with_obstacle=self.with_obstacle, speed_state="vx", turn_rate_state="w")
+
+    @staticmethod
+    def with_obstacle(robot, centre, radius):
+        """Policy state ``robot`` with its obstacle replaced by the one at ``centre`` (numpy or JAX)."""
+        xp = jnp if isinstance(robot, jax.Array) else np
+        return xp.concatenate([robot[:-3], xp.stack([centre[0] - robot[0], centre[1] - robot[1], radius])])
 
     def _obstacle_cost(self, x):
         o = self.spec.obstacle
