@@ -53,15 +53,19 @@ def check_horizons(controllers: dict, horizons) -> None:
 
 
 def run_one(plant: Plant, controller, table: np.ndarray, horizon: int, n_steps: int,
-            step_fn=None) -> tuple[Trajectory, dict]:
-    """One closed-loop run and its extra statistics (solver failures and solve time for IPOPT)."""
+            step_fn=None, label: str | None = None) -> tuple[Trajectory, dict]:
+    """One closed-loop run and its extra statistics (solver failures and solve time for IPOPT).
+    With a ``label``, a step-by-step run (IPOPT: seconds per step on a physics model) shows a
+    progress bar of its steps."""
     if isinstance(controller, LEARNED) and step_fn is None:
         controller = controller.at(horizon)
         trajectory = simulate_policy(plant, controller.policy, controller.params, table, horizon, n_steps)
         return trajectory, {}
     if isinstance(controller, IpoptMPC):
         controller.reset()
-    trajectory = simulate_controller(plant, controller, table, horizon, n_steps, step_fn=step_fn)
+    with tqdm(total=n_steps, desc=label, unit="step", leave=False, disable=label is None) as bar:
+        trajectory = simulate_controller(plant, controller, table, horizon, n_steps, step_fn=step_fn,
+                                         progress=bar.update)
     if isinstance(controller, IpoptMPC):
         return trajectory, {"solver_failures": controller.n_failures,
                             "median_solve_time": float(np.median(controller.solve_times))}
@@ -113,7 +117,8 @@ def run_closed_loop(plant: Plant, controllers: dict, paths, horizons, n_steps: i
     trajectories = {name: {run[0]: {} for run in runs} for name in controllers}
     for name, controller, (label, table, curve), horizon in tqdm(jobs, desc="closed loop", unit="run",
                                                                 disable=not progress):
-        trajectory, extra = run_one(plant, controller, table, horizon, n_steps, step_fn)
+        trajectory, extra = run_one(plant, controller, table, horizon, n_steps, step_fn,
+                                    label=f"{name} {label} N={horizon}" if progress else None)
         metrics[name][label][horizon] = {**run_metrics(plant, trajectory, curve), **extra}
         trajectories[name][label][horizon] = trajectory
     return metrics, trajectories
