@@ -107,6 +107,16 @@ def test_committed_checkpoints_still_load(run, plant, n_x):
     assert actions.shape == (5, 2) and np.all(np.isfinite(actions))
 
 
+def test_a_training_config_stores_the_name_as_task_and_model():
+    from transmpc_mjx.training import preset_config
+
+    config = preset_config("tiny", plant="vehicle:mjx")
+    assert (config.plant, config.dynamics) == ("vehicle", "mjx")
+    assert (preset_config("tiny", plant="diffdrive-mjx").plant, preset_config("tiny").dynamics) == ("diffdrive", "analytic")
+    with pytest.raises(ValueError, match="names the 'mjx' model, but dynamics 'analytic'"):
+        preset_config("tiny", plant="vehicle:mjx", dynamics="analytic")
+
+
 def test_train_and_eval_read_the_same_names():
     from transmpc_mjx.cli.eval import resolve_plant
     from transmpc_mjx.cli.train import default_out, make_config, parse_args

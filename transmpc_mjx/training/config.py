@@ -149,9 +149,16 @@ def parse_overrides(items) -> dict:
 
 
 def preset_config(preset: str, **overrides) -> TrainConfig:
-    """The config of ``preset`` with ``overrides`` applied (None values are ignored)."""
+    """The config of ``preset`` with ``overrides`` applied (None values are ignored). A plant
+    named with its model (``plant="vehicle:mjx"``) is stored as its task and model kind
+    (``plant="vehicle", dynamics="mjx"``); a different ``dynamics`` beside it is refused."""
     if preset not in PRESETS:
         raise ValueError(f"unknown preset {preset!r}; choose from {sorted(PRESETS)}")
     values = {**PRESETS[preset], "preset": preset}
     values.update({k: v for k, v in overrides.items() if v is not None})
+    if "plant" in values:
+        from transmpc_mjx.plants.naming import parse
+
+        ref = parse(values["plant"], values.get("dynamics"))
+        values.update(plant=ref.task, dynamics=ref.kind)
     return TrainConfig().replace(**values)
