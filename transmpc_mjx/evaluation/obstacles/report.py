@@ -13,7 +13,8 @@ from transmpc_mjx.plants import Plant
 
 def plot_scenario(plant: Plant, scenario: Scenario, trajectories: dict[str, Trajectory], file) -> None:
     """Fig. 9 kind: (a) path, obstacles with contact and safety circles, driven trajectories with
-    the robot's footprint every 2 s; (b-c) v and w, and their increments against the bounds."""
+    the robot's footprint every 2 s; (b-c) the task's speed and turn rate (``Obstacles``, by name),
+    and the first two inputs against their box."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -22,7 +23,8 @@ def plot_scenario(plant: Plant, scenario: Scenario, trajectories: dict[str, Traj
 
     from transmpc_mjx.evaluation.plots import save_figure
 
-    ego, margin = plant.task.obstacles.ego_radius, plant.task.obstacles.safety_margin
+    geometry = plant.task.obstacles
+    ego, margin = geometry.ego_radius, geometry.safety_margin
     fig = plt.figure(figsize=(10, 9), constrained_layout=True)
     grid = fig.add_gridspec(3, 2, height_ratios=[2.2, 1, 1])
     ax = fig.add_subplot(grid[0, :])
@@ -39,20 +41,19 @@ def plot_scenario(plant: Plant, scenario: Scenario, trajectories: dict[str, Traj
             ax.add_patch(Circle(p, ego, fill=False, color=color, lw=0.5, alpha=0.5))
     ax.set(aspect="equal", xlabel="x [m]", ylabel="y [m]", title=f"{scenario.name}: trajectory")
     ax.legend(loc="best", fontsize=8)
-    bounds = np.asarray(plant.u_high)
-    panels = [(1, 0, 3, "v [m/s]"), (1, 1, 4, "w [rad/s]")]
-    for row, col, index, label in panels:
-        a = fig.add_subplot(grid[row, col])
+    low, high = np.asarray(plant.u_low), np.asarray(plant.u_high)
+    for col, state in enumerate((geometry.speed_state, geometry.turn_rate_state)):
+        a, index = fig.add_subplot(grid[1, col]), plant.state_names.index(state)
         for name, traj in trajectories.items():
             a.plot(np.arange(len(traj.states)) * plant.dt, traj.states[:, index], label=name)
-        a.set(ylabel=label, xlabel="t [s]")
-    for col, label in enumerate(["dv per step [m/s]", "dw per step [rad/s]"]):
+        a.set(ylabel=state, xlabel="t [s]")
+    for col, label in enumerate(plant.input_names[:2]):  # the first two inputs, with their box
         a = fig.add_subplot(grid[2, col])
         for name, traj in trajectories.items():
             a.plot(np.arange(len(traj.actions)) * plant.dt, traj.actions[:, col], label=name)
-        a.axhline(bounds[col], color="r", ls="--", lw=1)
-        a.axhline(-bounds[col], color="r", ls="--", lw=1)
-        a.set(ylabel=label, xlabel="t [s]")
+        a.axhline(high[col], color="r", ls="--", lw=1)
+        a.axhline(low[col], color="r", ls="--", lw=1)
+        a.set(ylabel=f"input {label}", xlabel="t [s]")
     save_figure(fig, file, dpi=110)
     plt.close(fig)
 
