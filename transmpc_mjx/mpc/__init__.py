@@ -17,11 +17,9 @@ def ipopt_for(plant: Plant, n_max: int, options: IpoptOptions | None = None, nam
     options = options or IpoptOptions()
     if plant.dynamics is not None:
         return IpoptMPC(plant, n_max, options, name=name)
-    from transmpc_mjx.mpc.mjx_ipopt import MjxIpoptMPC, runs_in_float64  # imports casadi and JAX tracing helpers
+    from transmpc_mjx.mpc.mjx_ipopt import MjxIpoptMPC  # imports casadi and JAX tracing helpers
 
-    if plant.in_float64 is not None and not runs_in_float64(plant):
-        plant = plant.in_float64()
-    return MjxIpoptMPC(plant, n_max, options, name=name)
+    return MjxIpoptMPC(plant if plant.in_float64 is None else plant.in_float64(), n_max, options, name=name)
 
 
 __all__ = ["IpoptFailure", "IpoptMPC", "IpoptOptions", "horizon_cost", "ipopt_for", "symbolic_model"]
