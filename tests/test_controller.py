@@ -53,6 +53,18 @@ def test_inputs_outside_the_domain_are_refused(ctrl, state, reference, message):
         ctrl(state, reference)
 
 
+def test_the_domain_limit_itself_is_inside(ctrl):
+    """Valid inputs take the check's quick path: it must accept exactly what the full checks
+    accept, so a state at its limit passes and the next float above it is refused."""
+    limits = ctrl.plant.input_domain[0]
+    at_limit = np.where(np.arange(6) == 3, limits, X)
+    assert ctrl(at_limit, np.zeros((3, 4))).shape == (3, 2)
+    with pytest.raises(ValueError, match="state vx = .* is outside"):
+        ctrl(np.nextafter(at_limit, np.inf), np.zeros((3, 4)))
+    with pytest.raises(ValueError, match="state contains NaN or inf"):
+        ctrl(np.where(np.arange(6) == 3, np.inf, X), np.zeros((3, 4)))
+
+
 def test_actions_are_finite_and_in_the_box_at_the_domain_corners(ctrl):
     """Every corner of the input domain (each state component at +-limit, references at the
     corners of theirs) gives finite actions inside the input box."""

@@ -57,6 +57,32 @@ def check_domain(state: np.ndarray, reference: np.ndarray, plant) -> None:
                              f"domain |{names[col]}| <= {limits[col]:.6g} (docs/problem.md#input-domain)")
 
 
+class InputCheck:
+    """:func:`check_inputs` and :func:`check_domain` for one plant and N_max, fast on valid inputs.
+
+    A control loop calls this every step, so valid inputs take one quick test (shapes, horizon,
+    and |value| <= limit, which NaN and inf fail too: about 3 µs instead of 10); anything else
+    runs the two checks for their messages. Returns the inputs as float64 arrays.
+    """
+
+    def __init__(self, plant, n_max: int, fixed_horizon: int | None = None):
+        self.plant, self.n_max, self.fixed_horizon = plant, n_max, fixed_horizon
+        self.shapes = (plant.n_x, plant.n_ref)
+        self.state_limits, self.reference_limits = plant.input_domain
+
+    def __call__(self, state, reference):
+        state = np.asarray(state, dtype=float)
+        reference = np.asarray(reference, dtype=float)
+        n_x, n_ref = self.shapes
+        if (state.shape == (n_x,) and reference.ndim == 2 and reference.shape[1] == n_ref
+                and 1 <= len(reference) <= self.n_max and self.fixed_horizon in (None, len(reference))
+                and (np.abs(state) <= self.state_limits).all() and (np.abs(reference) <= self.reference_limits).all()):
+            return state, reference
+        state, reference = check_inputs(state, reference, n_x, n_ref, self.n_max, self.fixed_horizon)
+        check_domain(state, reference, self.plant)
+        return state, reference
+
+
 class Controller:
     """A learned explicit MPC controller: state and N reference rows in, N actions out."""
 
@@ -64,14 +90,13 @@ class Controller:
         self.policy, self.params, self.name = policy, params, name
         self.plant = policy.plant
         self.n_max = policy.n_max
+        self.check = InputCheck(self.plant, self.n_max, policy.fixed_horizon)
         # Parameters are closed over, so they are compiled in as constants: a call then only
         # transfers the state, the reference and N (no parameter pytree to flatten per call).
         self._apply = jax.jit(lambda x, reference, horizon: policy.apply(params, x, reference, horizon))
 
     def __call__(self, state, reference) -> np.ndarray:
-        state, reference = check_inputs(state, reference, self.plant.n_x, self.plant.n_ref, self.n_max,
-                                        self.policy.fixed_horizon)
-        check_domain(state, reference, self.plant)
+        state, reference = self.check(state, reference)
         horizon = reference.shape[0]
         padded = np.concatenate([reference, np.repeat(reference[-1:], self.n_max - horizon, axis=0)], axis=0)
         actions = self._apply(state.astype(np.float32), padded.astype(np.float32), np.int32(horizon))

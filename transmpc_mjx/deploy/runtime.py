@@ -3,24 +3,27 @@
 ``path`` is an exported ``.onnx`` file or a folder of them (written by
 ``python -m eval export --format onnx``), or a training run folder, which is exported in memory.
 The controller is the standalone :class:`.transmpc_onnx.OnnxController` with the package's own
-input checks (:func:`transmpc_mjx.controller.check_inputs` and ``check_domain``) and the plant
+input checks (:class:`transmpc_mjx.controller.InputCheck`) and the plant
 object attached, so the evaluation studies can drive it like any controller.
 """
 from __future__ import annotations
 
 from pathlib import Path
 
-from transmpc_mjx.controller import check_domain, check_inputs
+from transmpc_mjx.controller import InputCheck
 from transmpc_mjx.deploy import transmpc_onnx
 from transmpc_mjx.plants import get_plant
 
 
 def package_checks(plant):
     """The input checks of :class:`transmpc_mjx.Controller` for an ONNX controller of ``plant``."""
+    checks = {}
+
     def check(state, reference, meta: dict, fixed_horizon: int | None = None):
-        state, reference = check_inputs(state, reference, meta["n_x"], meta["n_ref"], meta["n_max"], fixed_horizon)
-        check_domain(state, reference, plant)
-        return state, reference
+        key = (meta["n_max"], fixed_horizon)
+        if key not in checks:
+            checks[key] = InputCheck(plant, *key)
+        return checks[key](state, reference)
     return check
 
 

@@ -50,18 +50,25 @@ def stage_cost(x_next, r, u, ops):
             + U_WEIGHTS[0] * u[0] ** 2 + U_WEIGHTS[1] * u[1] ** 2)
 
 
+STATE_FEATURE_SCALE, STATE_FEATURE_OFFSET = np.array([5.0, 0.5, 0.5]), np.array([1.0, 0.0, 0.0])
+REFERENCE_FEATURE_SCALE = np.array([10.0, 2.0, 0.5, 2.0, 5.0])
+REFERENCE_FEATURE_OFFSET = np.array([0.0, 0.0, 0.0, 0.0, 1.0])
+
+
 def features(x, reference):
     """Policy inputs in the vehicle frame: state [vx, vy, w]; per token the reference position
-    ahead/left of the car, the heading error, the speed error and the reference speed."""
-    px, py, phi, vx, vy, w = (x[i] for i in range(6))
-    c, s = jnp.cos(phi), jnp.sin(phi)
-    dx, dy = reference[:, 0] - px, reference[:, 1] - py
-    ahead = c * dx + s * dy
-    left = -s * dx + c * dy
-    state_features = jnp.stack([vx / 5.0 - 1.0, vy / 0.5, w / 0.5])
-    reference_features = jnp.stack([ahead / 10.0, left / 2.0, (reference[:, 2] - phi) / 0.5,
-                                    (reference[:, 3] - vx) / 2.0, reference[:, 3] / 5.0 - 1.0], axis=1)
-    return state_features, reference_features
+    ahead/left of the car, the heading error, the speed error and the reference speed, each
+    scaled to order one. Written on column slices rather than one column at a time, so the
+    exported ONNX graph spends half the nodes on it (elementwise, not a matmul: a float32 matmul
+    may run in TF32 on a GPU).
+    """
+    c, s = jnp.cos(x[2]), jnp.sin(x[2])
+    offset = reference[:, :2] - x[:2]  # (N, 2): dx, dy
+    ahead_left = offset[:, :1] * jnp.stack([c, -s]) + offset[:, 1:] * jnp.stack([s, c])
+    errors = reference[:, 2:4] - x[2:4]  # heading and speed errors
+    tokens = jnp.concatenate([ahead_left, errors, reference[:, 3:4]], axis=1)
+    return (x[3:6] / STATE_FEATURE_SCALE - STATE_FEATURE_OFFSET,
+            tokens / REFERENCE_FEATURE_SCALE - REFERENCE_FEATURE_OFFSET)
 
 
 def initial_state(r0) -> np.ndarray:
