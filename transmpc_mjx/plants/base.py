@@ -20,6 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -85,6 +86,14 @@ class Obstacles:
     with_obstacle: Callable[..., Any]
     speed_state: str = "v"
     turn_rate_state: str = "w"
+
+
+def beside_obstacle(robot, centre, radius):
+    """``robot`` (its state, starting ``[px, py, ..]``) followed by an obstacle's offset from it
+    and radius, ``[.., ox - px, oy - py, r]``: how obstacle tasks append their one obstacle to the
+    policy state (numpy or JAX)."""
+    xp = jnp if isinstance(robot, jax.Array) else np
+    return xp.concatenate([robot, xp.stack([centre[0] - robot[0], centre[1] - robot[1], radius])])
 
 
 @dataclass(frozen=True, eq=False)

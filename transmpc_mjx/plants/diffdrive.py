@@ -39,7 +39,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from transmpc_mjx import references
-from transmpc_mjx.plants.base import Mirror, Model, Obstacles, Plant, Task, compose
+from transmpc_mjx.plants.base import Mirror, Model, Obstacles, Plant, Task, beside_obstacle, compose
 from transmpc_mjx.plants.vehicle import reference_from_path
 
 F = 10.0                    # control frequency (Hz)
@@ -169,8 +169,7 @@ def initial_state(r0) -> np.ndarray:
 
 def with_obstacle(robot, centre, radius):
     """The policy state of robot ``[px, py, phi, v, w]`` beside an obstacle (works in numpy and JAX)."""
-    xp = jnp if isinstance(robot, jax.Array) else np
-    return xp.concatenate([robot[:5], xp.stack([centre[0] - robot[0], centre[1] - robot[1], radius])])
+    return beside_obstacle(robot[:5], centre, radius)
 
 
 def sample_obstacle(key, table, start):

@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from transmpc_mjx import references
-from transmpc_mjx.plants.base import Obstacles
+from transmpc_mjx.plants.base import Obstacles, beside_obstacle
 from transmpc_mjx.plants.spec.model import SpecModel
 
 FAR = 100.0          # m: the stand-in obstacle of a state without one (its cost: zero, or w beta^4 / 10^4 smoothed)
@@ -94,8 +94,7 @@ class SpecTask:
     @staticmethod
     def with_obstacle(robot, centre, radius):
         """Policy state ``robot`` with its obstacle replaced by the one at ``centre`` (numpy or JAX)."""
-        xp = jnp if isinstance(robot, jax.Array) else np
-        return xp.concatenate([robot[:-3], xp.stack([centre[0] - robot[0], centre[1] - robot[1], radius])])
+        return beside_obstacle(robot[:-3], centre, radius)
 
     def _obstacle_cost(self, x):
         o = self.spec.obstacle
