@@ -15,7 +15,7 @@ import pytest
 
 from transmpc_mjx.cost import rollout_cost
 from transmpc_mjx.mpc import IpoptFailure, IpoptMPC, IpoptOptions, ipopt_for
-from transmpc_mjx.mpc.mjx_ipopt import MjxIpoptMPC, runs_in_float64
+from transmpc_mjx.mpc.mjx_ipopt import LBFGS_TOL, MjxIpoptMPC, runs_in_float64
 from transmpc_mjx.plants import get_plant, resolve
 from transmpc_mjx.plants.vehicle import U_WEIGHTS
 from transmpc_mjx.references import builtin_path
@@ -122,7 +122,7 @@ def test_a_named_mjx_plant_plans_in_float64():
     assert not runs_in_float64(arm) and runs_in_float64(arm.in_float64())
     assert resolve("vehicle").in_float64 is None  # analytic: already exact
     mpc = ipopt_for(arm, 4, IpoptOptions.tight(1))
-    assert mpc.x64
+    assert mpc.x64 and mpc.tolerance == LBFGS_TOL  # the requested 1e-10 raised to what L-BFGS reaches
     table = arm.reference_from_path(builtin_path("sine", 10, arm.dt), 10)
     mpc(arm.initial_state(table[0]), table[1:5])
     assert mpc.last_stats["success"] and mpc.last_stats["iterations"] < 300
@@ -227,3 +227,14 @@ def test_bad_inputs_get_the_analytic_solvers_errors(analytic, mjx_vehicle, state
     with pytest.raises(ValueError) as got:
         MjxIpoptMPC(mjx_vehicle, N)(state, reference)
     assert str(got.value) == str(expected.value)
+
+
+def test_the_accuracy_report_states_the_tolerance_ipopt_used():
+    """On MJX plants IPOPT raises the study's 1e-10 to its floor; the report must say so."""
+    from transmpc_mjx.evaluation.report import accuracy_markdown
+
+    study = {"n_states": 2, "seed": 0, "options": "IpoptOptions(tol=1e-10)", "tolerance": 1e-10, "controllers": {},
+             "ipopt": {5: {"tolerance": LBFGS_TOL}}}
+    assert "(tolerance used: 1e-08)" in accuracy_markdown(study)
+    study["ipopt"][5]["tolerance"] = 1e-10
+    assert "tolerance used" not in accuracy_markdown(study)

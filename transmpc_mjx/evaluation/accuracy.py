@@ -75,7 +75,8 @@ def ipopt_optima(plant: Plant, states, references, horizon: int, options: IpoptO
     """IPOPT's optimal sequences for every state at horizon N, read from or written to the cache.
 
     Returns arrays ``U`` (n, N, n_u), ``V`` (n,), ``success`` (n,), ``iterations`` (n,),
-    ``solve_time`` (n,) and ``cached`` (whether they came from disk; never for physics plants).
+    ``solve_time`` (n,), the ``tolerance`` IPOPT used and ``cached`` (whether they came from disk;
+    never for physics plants).
     """
     path = None
     if cache_dir is not None and plant.dynamics is not None:
@@ -90,7 +91,7 @@ def ipopt_optima(plant: Plant, states, references, horizon: int, options: IpoptO
               "V": np.array([s["objective"] for _, s in solved]),
               "success": np.array([s["success"] for _, s in solved]),
               "iterations": np.array([s["iterations"] for _, s in solved]),
-              "solve_time": np.array([s["solve_time"] for _, s in solved])}
+              "solve_time": np.array([s["solve_time"] for _, s in solved]), "tolerance": np.float64(mpc.tolerance)}
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(path.stem + ".tmp.npz")
@@ -174,13 +175,14 @@ def run_accuracy(plant: Plant, controllers: dict, horizons, n_states: int = 200,
     options = options or IpoptOptions.tight()
     horizons = sorted(horizons)
     states, references = accuracy_set(plant, n_states, seed, max(horizons))
-    result = {"plant": plant.name, "n_states": n_states, "seed": seed, "options": repr(options),
+    result = {"plant": plant.name, "n_states": n_states, "seed": seed, "options": repr(options), "tolerance": options.tol,
               "ipopt": {}, "controllers": {name: {} for name in controllers}}
     for horizon in tqdm(horizons, desc="accuracy", unit="N", disable=not progress):
         optima = ipopt_optima(plant, states, references, horizon, options, cache_dir, progress)
         result["ipopt"][horizon] = {"failures": int((~optima["success"]).sum()),
                                     "median_iterations": float(np.median(optima["iterations"])),
                                     "median_solve_time": float(np.median(optima["solve_time"])),
+                                    "tolerance": float(optima.get("tolerance", options.tol)),
                                     "cached": bool(optima["cached"])}
         for name, controller in controllers.items():
             if controller.serves(horizon):

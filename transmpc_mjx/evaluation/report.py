@@ -40,8 +40,10 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
 # ------------------------------------------------------------------------------------- accuracy
 def accuracy_markdown(accuracy: dict) -> str:
     """Per controller: first-action and whole-sequence error per input, and the cost gap, per N."""
+    used = sorted({row["tolerance"] for row in accuracy["ipopt"].values() if "tolerance" in row})
+    raised = f" (tolerance used: {', '.join(f'{t:g}' for t in used)})" if used and used != [accuracy.get("tolerance")] else ""
     sections = [f"## Open-loop accuracy against IPOPT\n\n{accuracy['n_states']} states (seed {accuracy['seed']}), "
-                f"IPOPT {accuracy['options']}. Relative error |u - u*| / (u_max - u_min), mean / median / p95; "
+                f"IPOPT {accuracy['options']}{raised}. Relative error |u - u*| / (u_max - u_min), mean / median / p95; "
                 f"cost gap (V(U) - V(U*)) / V(U*)."]
     for name, per_n in accuracy["controllers"].items():
         if not per_n:

@@ -109,6 +109,11 @@ class IpoptMPC:
         """Build what every horizon's NLP shares (here the CasADi model; raises if there is none)."""
         self._f, self._l = symbolic_model(self.plant)
 
+    @property
+    def tolerance(self) -> float:
+        """The optimality tolerance its solvers use (``options.tol`` here)."""
+        return self.options.tol
+
     def with_options(self, **changes) -> "IpoptMPC":
         """A fresh controller of the same kind and plant with some options replaced (``strict=False``)."""
         return type(self)(self.plant, self.n_max, replace(self.options, **changes), name=self.name)

@@ -182,6 +182,11 @@ class MjxIpoptMPC(IpoptMPC):
     def _prepare(self) -> None:
         self.x64 = runs_in_float64(self.plant)
 
+    @property
+    def tolerance(self) -> float:
+        """``options.tol`` raised to the floor this precision reaches (module docstring)."""
+        return max(self.options.tol, LBFGS_TOL if self.x64 else FLOAT32_TOL)
+
     def cost(self, horizon: int) -> CostCallback:
         """The cost callback of horizon N (built and compiled on first use)."""
         return self._solver(horizon)[3]
@@ -192,7 +197,7 @@ class MjxIpoptMPC(IpoptMPC):
             callback = CostCallback(self.plant, horizon, self.x64)
             w = ca.MX.sym("w", callback.n_w)
             settings = self.options.solver_settings()
-            settings["ipopt.tol"] = max(self.options.tol, LBFGS_TOL if self.x64 else FLOAT32_TOL)
+            settings["ipopt.tol"] = self.tolerance
             settings.update({"ipopt.hessian_approximation": "limited-memory",
                              "ipopt.limited_memory_max_history": callback.n_w})  # 6 by default: 30-50% more iterations
             solver = ca.nlpsol(f"mjx_mpc_{horizon}", "ipopt", {"x": w, "f": callback(w)}, settings)
