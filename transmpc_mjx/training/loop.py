@@ -181,12 +181,15 @@ class Trainer:
 
     # ----------------------------------------------------------------- the run
     def init(self, key) -> TrainState:
+        # The policy's init and the resets run compiled: op by op, the resets' reference sampling
+        # and (for MJX) embedding compile hundreds of small programs, tens of seconds on a CPU.
         k_params, k_envs, k_fill, k_run = jax.random.split(key, 4)
-        params = self.policy.init(k_params)
-        envs = self._reset(k_envs, self.config.n_envs)
+        params = jax.jit(self.policy.init)(k_params)
+        reset = jax.jit(self._reset, static_argnums=1)
+        envs = reset(k_envs, self.config.n_envs)
         n_s = envs.states.shape[1]
         buffer = ReplayBuffer.empty(self.config.buffer_size, n_s, self.config.n_max, self.plant.n_ref)
-        seed_envs = self._reset(k_fill, min(self.config.buffer_size, 8 * self.config.batch_size))
+        seed_envs = reset(k_fill, min(self.config.buffer_size, 8 * self.config.batch_size))
         buffer = buffer.add(seed_envs.states, self._windows(seed_envs))
         state = TrainState(params=params, average=jax.tree.map(jnp.copy, params), opt_state=self.optimizer.init(params), envs=envs,
                            buffer=buffer, key=k_run, step=jnp.zeros((), jnp.int32))
