@@ -79,7 +79,7 @@ def test_csv_extended_for_lookahead(tmp_path):
 
 
 def test_training_family_is_consistent_and_varied():
-    rows = jax.vmap(lambda k: sample_curvature_path(k, 121, 0.1))(jax.random.split(jax.random.PRNGKey(0), 256))
+    rows = jax.jit(jax.vmap(lambda k: sample_curvature_path(k, 121, 0.1)))(jax.random.split(jax.random.PRNGKey(0), 256))
     rows = np.asarray(rows)
     assert np.all(np.isfinite(rows))
     assert rows[..., 3].min() >= 3.0 - 1e-6 and rows[..., 3].max() <= 8.0 + 1e-6
@@ -101,7 +101,8 @@ def _spacing_over_speed(rows, dt=0.1):
 
 def test_training_family_draws_every_kind_with_its_parametrisation():
     family = make_family({})
-    rows, kinds = jax.vmap(lambda k: sample_training_path(k, 121, 0.1, family))(jax.random.split(jax.random.PRNGKey(1), 600))
+    draw = jax.jit(jax.vmap(lambda k: sample_training_path(k, 121, 0.1, family)))
+    rows, kinds = draw(jax.random.split(jax.random.PRNGKey(1), 600))
     rows, kinds = np.asarray(rows), np.asarray(kinds)
     assert np.all(np.isfinite(rows)) and rows[..., 3].min() >= 3.0 * 0.8 - 1e-6
     counts = np.bincount(kinds, minlength=len(KINDS))
@@ -121,7 +122,8 @@ def test_training_family_draws_every_kind_with_its_parametrisation():
 
 def test_training_family_weights_select_kinds():
     only_graph = make_family({"arc_length": 0, "graph": 1, "speed_mismatch": 0})
-    _, kinds = jax.vmap(lambda k: sample_training_path(k, 31, 0.1, only_graph))(jax.random.split(jax.random.PRNGKey(2), 64))
+    draw = jax.jit(jax.vmap(lambda k: sample_training_path(k, 31, 0.1, only_graph)))
+    _, kinds = draw(jax.random.split(jax.random.PRNGKey(2), 64))
     assert set(np.asarray(kinds).tolist()) == {1}
 
 
@@ -157,6 +159,6 @@ def test_graph_path_draws_are_independent():
     from transmpc_mjx.references import sample_graph_path
 
     keys = jax.random.split(jax.random.PRNGKey(5), 400)
-    rows = np.asarray(jax.vmap(lambda k: sample_graph_path(k, 121, 0.1))(keys))
+    rows = np.asarray(jax.jit(jax.vmap(lambda k: sample_graph_path(k, 121, 0.1)))(keys))
     offset = rows[:, -1, 1] - rows[:, 0, 1]  # the lane changes' net height (0.47 correlated when they shared a key)
     assert abs(np.corrcoef(rows[:, 0, 3], offset)[0, 1]) < 0.15
