@@ -101,14 +101,17 @@ class Trainer:
         self.run_chunk = jax.jit(self._run_chunk, donate_argnums=0)
 
     # ----------------------------------------------------------------- environments
-    def _reset_one(self, key):
-        k_ref, k_state, k_h = jax.random.split(key, 3)
+    def _start(self, k_ref, k_state):
+        """The plant's part of a reset: an episode's reference table and its start state."""
         table = self.plant.sample_training_reference(k_ref, self.table_len)
-        state = self.plant.embed(self.plant.sample_initial_state(k_state, table))
-        return state, table, sample_horizons(k_h, (), self.policy)
+        return self.plant.embed(self.plant.sample_initial_state(k_state, table)), table
 
-    def _reset(self, key, n):
-        states, tables, horizons = jax.vmap(self._reset_one)(jax.random.split(key, n))
+    def _reset(self, key, n, start=None):
+        """``n`` fresh episodes; ``start`` is the batched :meth:`_start` (``init`` passes it
+        compiled, so that its program is the plant's alone, shared by every policy on it)."""
+        k_ref, k_state, k_h = jnp.moveaxis(jax.vmap(lambda k: jax.random.split(k, 3))(jax.random.split(key, n)), 1, 0)
+        states, tables = (start or jax.vmap(self._start))(k_ref, k_state)
+        horizons = jax.vmap(lambda k: sample_horizons(k, (), self.policy))(k_h)
         return Environments(states=states, tables=tables, t=jnp.zeros(n, jnp.int32), horizons=horizons)
 
     def _windows(self, envs: Environments):
@@ -181,15 +184,16 @@ class Trainer:
 
     # ----------------------------------------------------------------- the run
     def init(self, key) -> TrainState:
-        # The policy's init and the resets run compiled: op by op, the resets' reference sampling
-        # and (for MJX) embedding compile hundreds of small programs, tens of seconds on a CPU.
+        # The policy's init and the resets' plant part run compiled: op by op, the reference
+        # sampling and (for MJX) the embedding compile hundreds of small programs, tens of seconds
+        # on a CPU.
         k_params, k_envs, k_fill, k_run = jax.random.split(key, 4)
         params = jax.jit(self.policy.init)(k_params)
-        reset = jax.jit(self._reset, static_argnums=1)
-        envs = reset(k_envs, self.config.n_envs)
+        start = jax.jit(jax.vmap(self._start))
+        envs = self._reset(k_envs, self.config.n_envs, start)
         n_s = envs.states.shape[1]
         buffer = ReplayBuffer.empty(self.config.buffer_size, n_s, self.config.n_max, self.plant.n_ref)
-        seed_envs = reset(k_fill, min(self.config.buffer_size, 8 * self.config.batch_size))
+        seed_envs = self._reset(k_fill, min(self.config.buffer_size, 8 * self.config.batch_size), start)
         buffer = buffer.add(seed_envs.states, self._windows(seed_envs))
         state = TrainState(params=params, average=jax.tree.map(jnp.copy, params), opt_state=self.optimizer.init(params), envs=envs,
                            buffer=buffer, key=k_run, step=jnp.zeros((), jnp.int32))
