@@ -30,12 +30,17 @@ def problems(plant, key, match_x0, match_actions):
     """A batch of MPC problems: ``N_MATCH`` chosen starts and input sequences (for the model
     comparison), then ``N_SAMPLES`` draws of the training reset distribution with uniform inputs
     in the box; every row with a training reference of ``N_STEPS`` tokens."""
-    k_ref, k_x, k_u = jax.random.split(key, 3)
-    tables = jax.vmap(lambda k: plant.sample_training_reference(k, N_STEPS + 1))(
-        jax.random.split(k_ref, N_MATCH + N_SAMPLES))
-    sampled = jax.vmap(plant.sample_initial_state)(jax.random.split(k_x, N_SAMPLES), tables[N_MATCH:])
-    uniform = jax.random.uniform(k_u, (N_SAMPLES, N_STEPS, plant.n_u), minval=jnp.asarray(plant.u_low),
-                                 maxval=jnp.asarray(plant.u_high))
+    @jax.jit  # one compiled draw: op by op it takes about 10 s
+    def draw(key):
+        k_ref, k_x, k_u = jax.random.split(key, 3)
+        tables = jax.vmap(lambda k: plant.sample_training_reference(k, N_STEPS + 1))(
+            jax.random.split(k_ref, N_MATCH + N_SAMPLES))
+        sampled = jax.vmap(plant.sample_initial_state)(jax.random.split(k_x, N_SAMPLES), tables[N_MATCH:])
+        uniform = jax.random.uniform(k_u, (N_SAMPLES, N_STEPS, plant.n_u), minval=jnp.asarray(plant.u_low),
+                                     maxval=jnp.asarray(plant.u_high))
+        return tables, sampled, uniform
+
+    tables, sampled, uniform = draw(key)
     dtype = jnp.result_type(float)
     x0 = jnp.concatenate([jnp.asarray(match_x0, dtype), sampled.astype(dtype)])
     actions = jnp.concatenate([jnp.asarray(match_actions, dtype), uniform.astype(dtype)])
