@@ -15,6 +15,7 @@ composed of the task and the model (``plants.compose``); :func:`list_names` list
 """
 from __future__ import annotations
 
+import functools
 import importlib
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -139,12 +140,14 @@ def resolve(name: str, dynamics: str | None = None, task_options: dict | None = 
     ``task_options`` are keyword arguments of the task's factory that shape its training task
     (for the vehicle: ``reference_family``, ``reset_spread``). An MJX plant (built in JAX's
     default float32) can build itself again in float64 (``Plant.in_float64``), for planners
-    that need exact gradients.
+    that need exact gradients; it builds that copy once, so the planners on one plant share it
+    (and what is compiled per plant object, ``mpc.mjx_ipopt.compiled_cost``).
     """
     plant = _build(name, dynamics, task_options)
     if plant.dynamics_kind != "mjx":
         return plant
 
+    @functools.cache
     def in_float64():
         import jax
 
