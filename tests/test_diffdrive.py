@@ -182,9 +182,13 @@ def test_short_training_lowers_the_cost(tiny_diffdrive):
     """On near-path starts: a far start's cost is mostly its initial error, which no 8-step plan
     with bounded increments removes, so there the cost cannot fall by a fifth."""
     policy = tiny_diffdrive.policy
-    keys = jax.random.split(jax.random.PRNGKey(42), 128)
-    tables = jax.vmap(lambda k: ROBOT.sample_training_reference(k, policy.n_max + 1))(keys)
-    states = jax.vmap(lambda k, t: diffdrive.sample_start(k, t, diffdrive.START_SPREAD_NEAR))(keys, tables)
+
+    @jax.jit  # the near-path problems, drawn in one compiled call, not op by op
+    def draw(keys):
+        tables = jax.vmap(lambda k: ROBOT.sample_training_reference(k, policy.n_max + 1))(keys)
+        return tables, jax.vmap(lambda k, t: diffdrive.sample_start(k, t, diffdrive.START_SPREAD_NEAR))(keys, tables)
+
+    tables, states = draw(jax.random.split(jax.random.PRNGKey(42), 128))
 
     @jax.jit
     def mean_cost(params):
@@ -193,7 +197,7 @@ def test_short_training_lowers_the_cost(tiny_diffdrive):
             return rollout_cost(ROBOT, x, actions, table[1:], policy.n_max)[0]
         return jnp.mean(jax.vmap(cost)(states, tables))
 
-    before = float(mean_cost(policy.init(jax.random.PRNGKey(0))))
+    before = float(mean_cost(jax.jit(policy.init)(jax.random.PRNGKey(0))))
     assert float(mean_cost(tiny_diffdrive.params)) < 0.8 * before
 
 

@@ -116,14 +116,15 @@ def test_short_smooth_training_closes_most_of_the_gap_to_ipopt(tiny_smooth):
     out, result = tiny_smooth
     policy = result.policy
     keys = jax.random.split(jax.random.PRNGKey(7), 24)
-    tables = jax.vmap(lambda k: SMOOTH.sample_training_reference(k, policy.n_max + 1))(keys)
-    states = jax.vmap(SMOOTH.sample_initial_state)(keys, tables)
+    tables = jax.jit(jax.vmap(lambda k: SMOOTH.sample_training_reference(k, policy.n_max + 1)))(keys)
+    states = jax.jit(jax.vmap(SMOOTH.sample_initial_state))(keys, tables)
     cost = jax.jit(lambda x, t, actions: rollout_cost(SMOOTH, x, actions, t[1:], policy.n_max)[0])
     apply = jax.jit(lambda params, x, t: policy.apply(params, x, t[1:], policy.n_max))
     mean_cost = lambda act: float(np.mean([cost(x, t, act(x, t)) for x, t in zip(states, tables)]))
     ipopt = IpoptMPC(SMOOTH, policy.n_max)
     optimum = mean_cost(lambda x, t: jnp.asarray(ipopt(np.asarray(x, float), np.asarray(t[1:], float)), jnp.float32))
-    untrained = mean_cost(lambda x, t: apply(policy.init(jax.random.PRNGKey(0)), x, t))
+    initial = jax.jit(policy.init)(jax.random.PRNGKey(0))
+    untrained = mean_cost(lambda x, t: apply(initial, x, t))
     trained = mean_cost(lambda x, t: apply(result.params, x, t))
     assert trained < untrained - 0.5 * (untrained - optimum)
     controller = load_controller(out)
