@@ -177,10 +177,11 @@ def test_bfloat16_transmpc_follows_float32(plant):
     bfloat16 rounding of the float32 policy's actions."""
     f32 = make_policy("transmpc", plant, N_MAX, **SIZES)
     bf16 = make_policy("transmpc", plant, N_MAX, **SIZES, dtype="bfloat16")
-    params = f32.init(jax.random.PRNGKey(0))
-    assert jax.tree.structure(params) == jax.tree.structure(bf16.init(jax.random.PRNGKey(0)))
+    params = jax.jit(f32.init)(jax.random.PRNGKey(0))
+    assert jax.tree.structure(params) == jax.tree.structure(jax.eval_shape(bf16.init, jax.random.PRNGKey(0)))
     states, references = sample_inputs(jax.random.PRNGKey(2), plant, 16)
-    run = lambda policy: np.asarray(jax.vmap(policy.apply, in_axes=(None, 0, 0, None))(params, states, references, 6))
+    batched = lambda policy: jax.jit(jax.vmap(policy.apply, in_axes=(None, 0, 0, None)), static_argnums=3)
+    run = lambda policy: np.asarray(batched(policy)(params, states, references, 6))
     u32, u16 = run(f32), run(bf16)
     assert u16.dtype == np.float32
     span = np.asarray(plant.u_high) - np.asarray(plant.u_low)
