@@ -45,7 +45,7 @@ def test_reflection_is_a_symmetry_of_the_diffdrive_task():
 def test_mirrored_policy_is_equivariant_and_plain_on_the_canonical_side(name, sizes):
     mirrored = make_policy(name, ROBOT, N_MAX, mirror=True, **sizes)
     plain = make_policy(name, ROBOT, N_MAX, **sizes)
-    params = mirrored.init(jax.random.PRNGKey(1))
+    params = jax.jit(mirrored.init)(jax.random.PRNGKey(1))
     states, references = random_problems(2)
     action_signs = jnp.asarray(ROBOT.mirror.action_signs)
     batched = lambda policy: jax.jit(jax.vmap(policy.apply, in_axes=(None, 0, 0, None)), static_argnums=3)
