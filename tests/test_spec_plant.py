@@ -129,7 +129,8 @@ def test_scaled_map_drives_mujoco_with_scale_times_u(plants):
     plant = plants["arm"]
     x0 = plant.initial_state(None)
     u = np.array([0.7, -0.4])
-    x1 = np.asarray(plant.observe(jax.jit(plant.step)(plant.embed(jnp.asarray(x0, jnp.float32)), jnp.asarray(u, jnp.float32))))
+    step = jax.jit(lambda s, u: plant.observe(plant.step(s, u)))  # observed compiled: op by op, MJX kinematics take 8 s
+    x1 = np.asarray(step(plant.embed(jnp.asarray(x0, jnp.float32)), jnp.asarray(u, jnp.float32)))
     model = mujoco.MjModel.from_xml_path(str(EXAMPLES / "arm.xml"))
     model.opt.timestep = 0.05 / 2
     data = mujoco.MjData(model)
