@@ -16,6 +16,7 @@ The library does the work (transmpc_mjx.evaluation); this file parses and picks 
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import shlex
 import sys
@@ -74,25 +75,29 @@ def load_learned(specs, backend: str = "jax") -> dict:
     return controllers
 
 
-def resolve_plant(name: str | None, learned: dict, contact_ok: bool = False, resolved: dict | None = None):
+@functools.cache
+def _named_plant(name: str):
+    from transmpc_mjx.plants import resolve
+
+    return resolve(name)
+
+
+def resolve_plant(name: str | None, learned: dict, contact_ok: bool = False):
     """``(plant, planner)``: the plant the study simulates and the plant IPOPT plans on.
 
     ``name`` is a plant name (``plants.naming``: ``vehicle:mjx``, ``diffdrive-smooth:contact``,
     ``my_robot.toml``; the older ``vehicle-mjx`` / ``vehicle-contact`` are aliases); default: the
     checkpoints' plant. Contact twins step on the host: only the closed-loop and obstacles
     studies take them (``contact_ok``). Every checkpoint must control the plant's task.
-    ``resolved`` (name -> plant), where given, keeps the plants named so far, so that studies
-    run together (``eval all``) share one plant object and IPOPT on an MJX plant compiles once.
+    A name resolves to one plant object per process, so studies run together (``eval all``)
+    share it, and IPOPT on an MJX plant compiles its cost once.
     """
-    from transmpc_mjx.plants import parse, resolve
+    from transmpc_mjx.plants import parse
 
     if name is not None:
         if parse(name).kind == "contact" and not contact_ok:
             raise ValueError(f"plant {name!r}: contact twins are supported by the closed-loop and obstacles studies only")
-        resolved = {} if resolved is None else resolved
-        if name not in resolved:
-            resolved[name] = resolve(name)
-        plant = resolved[name]
+        plant = _named_plant(name)
     elif learned:
         plant = next(iter(learned.values())).plant
     else:
@@ -143,7 +148,7 @@ def run_accuracy(args, out: Path) -> str:
     from transmpc_mjx.mpc import IpoptOptions
 
     learned = _learned_or_fail(args)
-    plant, _ = resolve_plant(args.plant, learned, resolved=getattr(args, "resolved", None))
+    plant, _ = resolve_plant(args.plant, learned)
     result = study(plant, learned, _sweep(args, learned), n_states=args.states, seed=args.seed,
                    options=IpoptOptions.tight(args.starts), cache_dir=None if args.no_cache else args.cache)
     return write_accuracy(result, out)
@@ -155,7 +160,7 @@ def run_closed_loop(args, out: Path) -> str:
     from transmpc_mjx.mpc import ipopt_for
 
     learned = load_learned(args.checkpoint, args.backend)
-    plant, planner = resolve_plant(args.plant, learned, contact_ok=True, resolved=getattr(args, "resolved", None))
+    plant, planner = resolve_plant(args.plant, learned, contact_ok=True)
     controllers = dict(learned)
     if args.ipopt or IPOPT in args.checkpoint:
         controllers[IPOPT] = ipopt_for(planner, max(args.horizons))
@@ -177,7 +182,7 @@ def run_timing(args, out: Path) -> str:
         learned.update({name + suffix: c for name, c in load_learned(args.checkpoint, backend).items()})
     if not learned:
         raise ValueError(f"{args.command} needs at least one --checkpoint run folder")
-    plant, _ = resolve_plant(args.plant, learned, resolved=getattr(args, "resolved", None))
+    plant, _ = resolve_plant(args.plant, learned)
     result = study(plant, learned, _sweep(args, learned), n_calls=args.calls, n_warmup=args.warmup,
                    batch_sizes=args.batch_sizes)
     return write_timing(result, out)
@@ -187,7 +192,6 @@ def run_all(args, out: Path) -> str:
     from transmpc_mjx.evaluation.report import write_report
 
     args.ipopt = True
-    args.resolved = {}  # the studies share the plant (and IPOPT's compiled cost on it)
     sections = [run(args, out) for run in (run_accuracy, run_closed_loop, run_timing)]
     write_report(sections, args.command_line, out)
     return "\n\n".join(sections)
