@@ -101,7 +101,7 @@ def resolve_plant(name: str | None, learned: dict, contact_ok: bool = False):
     elif learned:
         plant = next(iter(learned.values())).plant
     else:
-        plant = resolve("vehicle")
+        plant = _named_plant("vehicle")
     for controller_name, controller in learned.items():
         if controller.plant.name != plant.name:
             raise ValueError(f"checkpoint {controller_name!r} controls plant {controller.plant.name!r}, "
