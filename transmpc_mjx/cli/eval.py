@@ -89,8 +89,8 @@ def resolve_plant(name: str | None, learned: dict, contact_ok: bool = False):
     ``my_robot.toml``; the older ``vehicle-mjx`` / ``vehicle-contact`` are aliases); default: the
     checkpoints' plant. Contact twins step on the host: only the closed-loop and obstacles
     studies take them (``contact_ok``). Every checkpoint must control the plant's task.
-    A name resolves to one plant object per process, so studies run together (``eval all``)
-    share it, and IPOPT on an MJX plant compiles its cost once.
+    A name resolves to one plant object per invocation of :func:`main`, so studies run together
+    (``eval all``) share it, and IPOPT on an MJX plant compiles its cost once.
     """
     from transmpc_mjx.plants import parse
 
@@ -373,6 +373,7 @@ def main(argv=None, prog: str = "transmpc-eval") -> int:
     parser = build_parser(prog)
     args = parser.parse_args(argv)
     args.command_line = shlex.join([*parser.prog.split(), *argv])
+    _named_plant.cache_clear()  # plants are shared within one invocation, not between calls in one process
     out = getattr(args, "out", None) or Path("runs/eval") / args.command
     from transmpc_mjx.mpc import IpoptFailure
 
