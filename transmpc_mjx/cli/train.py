@@ -26,7 +26,7 @@ def parse_args(argv=None, prog: str = "transmpc-train") -> argparse.Namespace:
     parser.add_argument("--policy", default="transmpc",
                         help=f"policy architecture: {', '.join(catalog.POLICIES)} (default: %(default)s)")
     parser.add_argument("--preset", default="default", choices=sorted(PRESETS),
-                        help="default: the analytic vehicle on a 2-core CPU in about 8 min; paper: paper scale, for a GPU; tiny: smoke test (default: %(default)s)")
+                        help="default: the analytic vehicle on a 2-core CPU in about 8-9 min; paper: paper scale, for a GPU; tiny: smoke test (default: %(default)s)")
     parser.add_argument("--steps", type=int, help="learning iterations (default: the preset's)")
     parser.add_argument("--seed", type=int, help="random seed (default: the preset's)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=JSON",

@@ -61,7 +61,7 @@ class TrainConfig:
     episode_len: int = 100
     buffer_size: int = 50_000
     batch_size: int = 256
-    steps: int = 6000
+    steps: int = 9000
     learning_rate: float = 1e-3
     final_learning_rate: float = 5e-5
     ema_decay: float = 0.0
@@ -122,6 +122,8 @@ EMA_DECAY = 0.998
 
 PRESETS: dict[str, dict] = {
     # Sized for a 2-core laptop CPU: about 8 minutes, and a controller that tracks sine and dlc.
+    # 9 000 iterations, not 6 000: chosen on the validation paths (docs/results.md), worst ratio at
+    # N >= 10 1.031 / 1.035 (two seeds) against 1.067.
     "default": {"ema_decay": EMA_DECAY},
     # The paper's scale (d_embed 256, 4 heads, feed-forward 256), for a GPU.
     "paper": {"model": {"d_embed": 256, "n_heads": 4, "d_ff": 256, "n_layers": 3}, "n_envs": 1024,
