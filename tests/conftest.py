@@ -1,6 +1,6 @@
-"""Shared fixtures: one tiny trained run per test session (compiling is the expensive part).
+"""Shared fixtures: one tiny trained run per test worker (compiling is the expensive part).
 
-Compiling dominates the suite's time, so the session keeps one persistent JAX compilation cache,
+Compiling dominates the suite's time, so each worker keeps one persistent JAX compilation cache,
 shared with the subprocesses it starts: tests that build the same program (the tiny preset in
 process and through the CLI, a run and its resume) compile it once. The cache holds the same
 executables a fresh compile gives, so no result changes.
@@ -17,6 +17,9 @@ import pytest
 if "JAX_COMPILATION_CACHE_DIR" not in os.environ:  # set before jax is imported, so children inherit it
     os.environ["JAX_COMPILATION_CACHE_DIR"] = tempfile.mkdtemp(prefix="transmpc-jax-cache-")
     atexit.register(shutil.rmtree, os.environ["JAX_COMPILATION_CACHE_DIR"], ignore_errors=True)
+if "PYTEST_XDIST_WORKER" in os.environ:  # each worker its own folder: JAX's cache writes are not locked
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = os.path.join(os.environ["JAX_COMPILATION_CACHE_DIR"],
+                                                           os.environ["PYTEST_XDIST_WORKER"])
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
 # The train CLI remembers compile times in the user's cache folder: tests keep theirs apart.

@@ -373,15 +373,17 @@ def main(argv=None, prog: str = "transmpc-eval") -> int:
     parser = build_parser(prog)
     args = parser.parse_args(argv)
     args.command_line = shlex.join([*parser.prog.split(), *argv])
-    _named_plant.cache_clear()  # plants are shared within one invocation, not between calls in one process
     out = getattr(args, "out", None) or Path("runs/eval") / args.command
     from transmpc_mjx.mpc import IpoptFailure
 
+    _named_plant.cache_clear()  # plants are shared within one invocation, not between calls in one process
     try:
         text = SUBCOMMANDS[args.command].run(args, out)
     except (ValueError, IpoptFailure) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
+    finally:
+        _named_plant.cache_clear()  # and not kept alive after it
     print(text)
     if SUBCOMMANDS[args.command].writes:
         print(f"\nwritten to {out}/")

@@ -121,7 +121,7 @@ class TrainConfig:
 EMA_DECAY = 0.998
 
 PRESETS: dict[str, dict] = {
-    # Sized for a 2-core laptop CPU: about 8 minutes, and a controller that tracks sine and dlc.
+    # Sized for a 2-core laptop CPU: about 8-9 minutes, and a controller that tracks sine and dlc.
     # 9 000 iterations, not 6 000: chosen on the validation paths (docs/results.md), worst ratio at
     # N >= 10 1.031 / 1.035 (two seeds) against 1.067.
     "default": {"ema_decay": EMA_DECAY},
