@@ -114,9 +114,10 @@ def test_cli_closed_loop_with_csv_and_ipopt(tiny_run, tmp_path, capsys):
 def test_cli_timing(tiny_run, tmp_path, capsys):
     run_dir, _ = tiny_run
     code, out, _ = run_cli(capsys, "timing", "--checkpoint", run_dir, "--horizons", 2, 8, "--calls", 4,
-                           "--warmup", 1, "--batch-sizes", 1, 8, "--out", tmp_path)
+                           "--warmup", 1, "--batch-sizes", 1, 8, "--flush-cache-mb", 0.5, "--out", tmp_path)
     assert code == 0, out
     timing = json.loads((tmp_path / "timing.json").read_text())
+    assert timing["flush_mb"] == 0.5 and "0.5 MB buffer was read" in (tmp_path / "timing.md").read_text()
     ratio = timing["ratio"][run_dir.name]
     assert set(ratio) == {"2", "8"}
     for n in ("2", "8"):
@@ -125,6 +126,8 @@ def test_cli_timing(tiny_run, tmp_path, capsys):
             assert policy > 0 and ratio[n][clock] == pytest.approx(timing["ipopt"][n][clock] / policy)
     assert set(timing["throughput"][run_dir.name]) == {"1", "8"}
     assert (tmp_path / "timing.png").is_file()
+    code, _, err = run_cli(capsys, "timing", "--checkpoint", run_dir, "--flush-cache-mb", -1, "--out", tmp_path)
+    assert code == 2 and "cache flush size must be >= 0 MB" in err
 
 
 def test_cli_all_writes_a_report(tiny_run, tmp_path, capsys):

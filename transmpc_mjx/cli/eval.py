@@ -184,7 +184,7 @@ def run_timing(args, out: Path) -> str:
         raise ValueError(f"{args.command} needs at least one --checkpoint run folder")
     plant, _ = resolve_plant(args.plant, learned)
     result = study(plant, learned, _sweep(args, learned), n_calls=args.calls, n_warmup=args.warmup,
-                   batch_sizes=args.batch_sizes)
+                   batch_sizes=args.batch_sizes, flush_mb=args.flush_cache_mb)
     return write_timing(result, out)
 
 
@@ -226,6 +226,9 @@ def _timing_arguments(p):
     p.add_argument("--warmup", type=int_at_least(0), default=10, help="calls per N left out of the median")
     p.add_argument("--batch-sizes", type=positive_int, nargs="+", default=[1, 64, 1024],
                    help="batch sizes of the throughput measurement")
+    p.add_argument("--flush-cache-mb", type=float, default=0.0, metavar="MB",
+                   help="read a buffer of MB megabytes before every timed call, IPOPT's and the policies' "
+                        "(cold caches, as between control steps; default 0: warm caches)")
     p.add_argument("--backends", choices=BACKENDS, nargs="+", default=["jax"],
                    help="time each checkpoint under these backends (e.g. jax onnxruntime)")
 

@@ -135,7 +135,10 @@ def timing_markdown(timing: dict) -> str:
                         [[c, *[f"{per_b[b]:.4g}" for b in batches]] for c, per_b in timing["throughput"].items()])
     return (f"## Run time\n\nMedian over {timing['n_calls']} calls after {timing['n_warmup']} warm-up calls, "
             f"inputs from IPOPT's closed loop on `{timing['path']}` (IPOPT warm-started). IPOPT and the policies "
-            f"(batch 1) in the same run on the CPU: {timing['machine']}. Each cell is wall / CPU time (and the "
+            f"(batch 1) in the same run on the CPU: {timing['machine']}; "
+            + (f"before every timed call a {timing['flush_mb']:g} MB buffer was read (cold caches). "
+               if timing.get("flush_mb") else "every call with warm caches. ")
+            + f"Each cell is wall / CPU time (and the "
             f"99th percentile of the wall time): "
             f"the process CPU time is what a call takes on an idle machine, the wall time also counts other "
             f"processes' use of the cores.\n\n"

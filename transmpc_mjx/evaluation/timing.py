@@ -9,6 +9,11 @@ validation included. Medians (and the 99th percentile of the wall time: a contro
 the jitter) drop the first ``n_warmup`` calls. Controllers of other backends (ONNX Runtime,
 ``load_controller(..., backend="onnxruntime")``) are timed the same way; batch throughput is
 measured for the JAX controllers only, on JAX's default device, which the result names.
+
+By default every call finds its own data in the caches (IPOPT's previous solve, the policy's
+previous call): the fastest case. ``flush_mb`` reads a buffer of that many MB before every timed
+call, IPOPT's and the policies' alike, as other software running between two control steps
+would: the cold case (a few MB evict the caches of a laptop or server core).
 """
 from __future__ import annotations
 
@@ -41,12 +46,28 @@ def cpu_name() -> str:
     return platform.processor() or platform.machine()
 
 
-def timed_call(controller, state, reference):
-    """``controller(state, reference)`` with its wall time and the process CPU time it used.
+class CacheFlush:
+    """Reads ``megabytes`` of memory when called (nothing for 0), evicting what the caches held."""
+
+    def __init__(self, megabytes: float = 0.0):
+        if not megabytes >= 0:
+            raise ValueError(f"the cache flush size must be >= 0 MB, got {megabytes}")
+        self.megabytes, self._buffer = megabytes, np.ones(int(megabytes * 2**20 / 8)) if megabytes else None
+
+    def __call__(self):
+        if self._buffer is not None:
+            self._buffer.sum()
+
+
+def timed_call(controller, state, reference, before=None):
+    """``controller(state, reference)`` with its wall time and the process CPU time it used
+    (``before()``, if given, runs first, untimed).
 
     CPU time is what the call would take on an otherwise idle machine (single-threaded callers);
     on a shared machine the wall time also counts the time other processes held the cores.
     """
+    if before is not None:
+        before()
     wall, cpu = time.perf_counter(), time.process_time()
     actions = controller(state, reference)
     return actions, (time.perf_counter() - wall, time.process_time() - cpu)
@@ -65,13 +86,13 @@ def call_times(controller, pairs, repeats: int, warmup: int = 5) -> dict:
 
 
 class _Recorder:
-    """Wraps a controller, timing each call and keeping its inputs."""
+    """Wraps a controller, timing each call (after ``before()``) and keeping its inputs."""
 
-    def __init__(self, controller):
-        self.controller, self.inputs, self.times = controller, [], []
+    def __init__(self, controller, before=None):
+        self.controller, self.before, self.inputs, self.times = controller, before, [], []
 
     def __call__(self, state, reference):
-        actions, times = timed_call(self.controller, state, reference)
+        actions, times = timed_call(self.controller, state, reference, self.before)
         self.times.append(times)
         self.inputs.append((np.array(state), np.array(reference)))
         return actions
@@ -108,33 +129,34 @@ def throughput(controller, states, references, batch_sizes, repeats: int = 5) ->
 
 def run_timing(plant: Plant, controllers: dict, horizons, n_calls: int = 100, n_warmup: int = 10,
                path: str = "sine", batch_sizes=(1, 64, 1024), options: IpoptOptions | None = None,
-               progress: bool = True) -> dict:
+               progress: bool = True, flush_mb: float = 0.0) -> dict:
     """Median time per sequence for IPOPT and each learned controller per N, their ratio, and the
     learned controllers' batch throughput.
 
     ``path`` is the reference of a path task; a set-point task drives on one reference drawn from
-    its task (``draw-0``, seed 0). Returns ``{"horizons", "ipopt": {N: times}, "controllers": {name: {N: times}},
+    its task (``draw-0``, seed 0); ``flush_mb``: the cold case (module docstring). Returns ``{"horizons", "ipopt": {N: times}, "controllers": {name: {N: times}},
     "ratio": {name: {N: ipopt / policy}}, "throughput": {name: {batch: sequences/s}}, ...}`` where
     times and ratios are ``{"wall": s, "cpu": s}`` (see :func:`timed_call`).
     """
+    flush = CacheFlush(flush_mb)
     horizons = sorted(horizons)
     n_steps = n_warmup + n_calls
     n_rows = n_steps + max([*horizons, *(c.n_max for c in controllers.values())]) + 1
     label, table, _ = reference_runs(plant, [path] if plant.task.tracks_paths else [], n_rows, draws=1)[0]
     mpc = ipopt_for(plant, max(horizons), options or IpoptOptions())
     result = {"machine": f"{cpu_name()}, {os.cpu_count()} cores", "throughput_device": str(jax.devices()[0]),
-              "horizons": horizons, "n_calls": n_calls, "n_warmup": n_warmup, "path": label,
+              "horizons": horizons, "n_calls": n_calls, "n_warmup": n_warmup, "path": label, "flush_mb": flush_mb,
               "ipopt": {}, "controllers": {name: {} for name in controllers}, "ratio": {name: {} for name in controllers}}
     cpu_controllers = {name: on_cpu(c) for name, c in controllers.items()}
     for horizon in tqdm(horizons, desc="timing", unit="N", disable=not progress):
         mpc.reset()
-        recorder = _Recorder(mpc)
+        recorder = _Recorder(mpc, flush)
         simulate_controller(plant, recorder, table, horizon, n_steps)
         ipopt = result["ipopt"][horizon] = stats(recorder.times[n_warmup:])
         with jax.default_device(jax.devices("cpu")[0]):
             for name, controller in cpu_controllers.items():
                 if controller.serves(horizon):
-                    policy = stats([timed_call(controller, x, r)[1] for x, r in recorder.inputs][n_warmup:])
+                    policy = stats([timed_call(controller, x, r, flush)[1] for x, r in recorder.inputs][n_warmup:])
                     result["controllers"][name][horizon] = policy
                     result["ratio"][name][horizon] = {k: ipopt[k] / policy[k] for k in policy}
     states = np.stack([x for x, _ in recorder.inputs])
