@@ -1,0 +1,61 @@
+"""How much slower a deployed controller's call is when its caches are cold.
+
+A controller in a robot runs once per control period among other software; back-to-back calls
+(the warm case every other latency table measures) keep its weights and the runtime's code in
+the core's caches. This times one call at N = N_max (medians of 280 calls) back to back, after
+reading buffers of 0.25-64 MB, after 2 ms of Python work, after a 2 ms sleep, after a jitted
+vehicle step and after a warm-started IPOPT solve of the same problem.
+
+    python benchmarks/cold_cache_latency.py runs/export-d48x2 [--backend onnxruntime]
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import jax
+import numpy as np
+
+from transmpc_mjx.controller import load_controller
+from transmpc_mjx.mpc import IpoptMPC
+from transmpc_mjx.plants.vehicle import make_vehicle
+
+
+def median_call_us(controller, state, reference, between, calls: int = 300, warmup: int = 20) -> float:
+    times = []
+    for _ in range(calls):
+        between()
+        start = time.perf_counter()
+        controller(state, reference)
+        times.append(time.perf_counter() - start)
+    return float(np.median(times[warmup:])) * 1e6
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("controller", help="an export or run folder of the vehicle")
+    parser.add_argument("--backend", default="onnxruntime")
+    args = parser.parse_args()
+    controller = load_controller(args.controller, backend=args.backend)
+    n = controller.n_max
+    state = np.array([0.0, 0.0, 0.0, 5.0, 0.0, 0.0])
+    reference = np.stack([0.5 * np.arange(1, n + 1), np.zeros(n), np.zeros(n), np.full(n, 5.0)], axis=1)
+    plant = make_vehicle()
+    step, s0, u = jax.jit(plant.step), plant.embed(state), np.zeros(2)
+    mpc = IpoptMPC(plant, n)
+    cases = {"back to back": lambda: None}
+    for mb in (0.25, 1, 4, 16, 64):
+        buffer = np.ones(int(mb * 2**20 / 8))
+        cases[f"after reading {mb} MB"] = lambda buffer=buffer: buffer.sum()
+    cases["after 2 ms of Python"] = lambda: sum(range(40000))
+    cases["after a 2 ms sleep"] = lambda: time.sleep(0.002)
+    cases["after a jitted vehicle step"] = lambda: np.asarray(step(s0, u))
+    cases["after an IPOPT solve"] = lambda: mpc(state, reference)
+    print(f"{controller.name}, N = {n}, median µs per call")
+    for name, between in cases.items():
+        calls = 120 if "IPOPT" in name else 300
+        print(f"  {name:30s} {median_call_us(controller, state, reference, between, calls):7.1f}")
+
+
+if __name__ == "__main__":
+    main()
