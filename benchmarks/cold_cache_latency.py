@@ -17,18 +17,9 @@ import jax
 import numpy as np
 
 from transmpc_mjx.controller import load_controller
+from transmpc_mjx.evaluation.timing import cache_flush, stats, timed_call
 from transmpc_mjx.mpc import IpoptMPC
 from transmpc_mjx.plants.vehicle import make_vehicle
-
-
-def median_call_us(controller, state, reference, between, calls: int = 300, warmup: int = 20) -> float:
-    times = []
-    for _ in range(calls):
-        between()
-        start = time.perf_counter()
-        controller(state, reference)
-        times.append(time.perf_counter() - start)
-    return float(np.median(times[warmup:])) * 1e6
 
 
 def main() -> None:
@@ -43,10 +34,8 @@ def main() -> None:
     plant = make_vehicle()
     step, s0, u = jax.jit(plant.step), plant.embed(state), np.zeros(2)
     mpc = IpoptMPC(plant, n)
-    cases = {"back to back": lambda: None}
-    for mb in (0.25, 1, 4, 16, 64):
-        buffer = np.ones(int(mb * 2**20 / 8))
-        cases[f"after reading {mb} MB"] = lambda buffer=buffer: buffer.sum()
+    cases = {"back to back": None}
+    cases.update({f"after reading {mb} MB": cache_flush(mb) for mb in (0.25, 1, 4, 16, 64)})
     cases["after 2 ms of Python"] = lambda: sum(range(40000))
     cases["after a 2 ms sleep"] = lambda: time.sleep(0.002)
     cases["after a jitted vehicle step"] = lambda: np.asarray(step(s0, u))
@@ -54,7 +43,8 @@ def main() -> None:
     print(f"{controller.name}, N = {n}, median µs per call")
     for name, between in cases.items():
         calls = 120 if "IPOPT" in name else 300
-        print(f"  {name:30s} {median_call_us(controller, state, reference, between, calls):7.1f}")
+        times = [timed_call(controller, state, reference, between)[1] for _ in range(calls)]
+        print(f"  {name:30s} {stats(times[20:])['wall'] * 1e6:7.1f}")
 
 
 if __name__ == "__main__":

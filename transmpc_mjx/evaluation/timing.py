@@ -46,17 +46,11 @@ def cpu_name() -> str:
     return platform.processor() or platform.machine()
 
 
-class CacheFlush:
-    """Reads ``megabytes`` of memory when called (nothing for 0), evicting what the caches held."""
-
-    def __init__(self, megabytes: float = 0.0):
-        if not megabytes >= 0:
-            raise ValueError(f"the cache flush size must be >= 0 MB, got {megabytes}")
-        self.megabytes, self._buffer = megabytes, np.ones(int(megabytes * 2**20 / 8)) if megabytes else None
-
-    def __call__(self):
-        if self._buffer is not None:
-            self._buffer.sum()
+def cache_flush(megabytes: float):
+    """A call that reads ``megabytes`` of memory, evicting what the caches held (None for 0)."""
+    if not megabytes >= 0:
+        raise ValueError(f"the cache flush size must be >= 0 MB, got {megabytes}")
+    return np.ones(int(megabytes * 2**20 / 8)).sum if megabytes else None
 
 
 def timed_call(controller, state, reference, before=None):
@@ -134,11 +128,12 @@ def run_timing(plant: Plant, controllers: dict, horizons, n_calls: int = 100, n_
     learned controllers' batch throughput.
 
     ``path`` is the reference of a path task; a set-point task drives on one reference drawn from
-    its task (``draw-0``, seed 0); ``flush_mb``: the cold case (module docstring). Returns ``{"horizons", "ipopt": {N: times}, "controllers": {name: {N: times}},
-    "ratio": {name: {N: ipopt / policy}}, "throughput": {name: {batch: sequences/s}}, ...}`` where
-    times and ratios are ``{"wall": s, "cpu": s}`` (see :func:`timed_call`).
+    its task (``draw-0``, seed 0); ``flush_mb``: the cold case (module docstring). Returns
+    ``{"horizons", "ipopt": {N: times}, "controllers": {name: {N: times}}, "ratio": {name: {N:
+    ipopt / policy}}, "throughput": {name: {batch: sequences/s}}, ...}`` where times and ratios are
+    ``{"wall": s, "cpu": s}`` (see :func:`timed_call`).
     """
-    flush = CacheFlush(flush_mb)
+    flush = cache_flush(flush_mb)
     horizons = sorted(horizons)
     n_steps = n_warmup + n_calls
     n_rows = n_steps + max([*horizons, *(c.n_max for c in controllers.values())]) + 1
