@@ -6,7 +6,7 @@ import json
 from dataclasses import dataclass, field
 
 
-OBJECTIVES = ("mean_cost", "mean_log_cost")
+OBJECTIVES = ("mean_cost", "mean_log_cost", "newton_step")
 
 
 @dataclass(frozen=True)
@@ -40,11 +40,15 @@ class TrainConfig:
       objective: "mean_cost" minimises the batch mean of V (the paper); "mean_log_cost" the mean of
         log V, which has the same minimiser for each state but weighs states by relative rather
         than absolute suboptimality, so near-reference states (tiny V) are not drowned out by
-        large recoveries.
+        large recoveries; "newton_step" moves each state's actions along their own Newton step of V
+        (``training.newton``), so directions where V is flat converge as fast as the others.
       rollout_unroll: steps of the N-step rollout per compiled loop iteration (1 loops, n_max
         unrolls fully: fewer, fused GPU kernels; same values up to float rounding).
       devices: accelerators the environments and minibatch are sharded over (0: all visible);
         changes results only by floating-point reduction order.
+      init_from: a run folder whose trained policy (same policy and architecture) is the starting
+        point instead of a random initialisation ("": random), to fine-tune it, e.g. through
+        another model or with another objective.
       task: options of the plant's training task (``plants.get_plant(..., task_options)``); for
         the vehicle ``reference_family`` (overrides of ``references.ReferenceFamily``: the mix of
         arc-length, graph and speed-mismatch references) and ``reset_spread`` (scale of the
@@ -73,6 +77,7 @@ class TrainConfig:
     objective: str = "mean_cost"
     devices: int = 0
     rollout_unroll: int = 1
+    init_from: str = ""
     task: dict = field(default_factory=dict)
 
     def __post_init__(self):

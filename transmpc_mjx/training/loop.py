@@ -14,6 +14,7 @@ replicated, and XLA inserts the gradient all-reduce; on one device this is the p
 """
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import jax
@@ -27,7 +28,9 @@ from transmpc_mjx.cost import rollout_cost
 from transmpc_mjx.plants import Plant
 from transmpc_mjx.policies import Policy
 from transmpc_mjx.training.buffer import ReplayBuffer
+from transmpc_mjx.training.checkpoint import load_policy_params
 from transmpc_mjx.training.config import TrainConfig
+from transmpc_mjx.training.newton import preconditioned_step
 from transmpc_mjx.training.validation import closed_loop_costs, make_validation_set, validation_metrics
 
 
@@ -63,6 +66,14 @@ def update_average(average, params, step, decay: float):
     return jax.tree.map(lambda a, p: rate * a + (1.0 - rate) * p, average, params)
 
 
+def initial_policy(run_dir: str, template):
+    """The trained policy of ``run_dir`` as a run's starting parameters (``TrainConfig.init_from``)."""
+    try:
+        return jax.tree.map(jnp.asarray, load_policy_params(Path(run_dir), template))
+    except ValueError as error:
+        raise ValueError(f"init_from={run_dir!r}: {error}") from None
+
+
 def reference_window(table, t, n_max: int):
     """Tokens r_{t+1} .. r_{t+n_max} from an episode's reference table."""
     return jax.lax.dynamic_slice_in_dim(table, t + 1, n_max, axis=0)
@@ -92,6 +103,7 @@ class Trainer:
     def __init__(self, config: TrainConfig, plant: Plant, policy: Policy):
         self.config, self.plant, self.policy = config, plant, policy
         self.optimizer = make_optimizer(config)
+        self.half_range = 0.5 * (jnp.asarray(plant.u_high) - jnp.asarray(plant.u_low))
         self.table_len = config.episode_len + config.n_max + 1
         self.mesh = data_mesh(config)
         self.replicated = NamedSharding(self.mesh, PartitionSpec())
@@ -137,11 +149,28 @@ class Trainer:
         return envs, {"invalid_env_fraction": jnp.mean(~valid), "lost_env_fraction": jnp.mean(lost & valid)}
 
     # ----------------------------------------------------------------- learning
-    def loss(self, params, states, references, horizons):
+    def _cost_fn(self, params, s, reference, horizon):
+        """The policy's actions for one state and V as a function of an action sequence."""
+        actions = self.policy.apply(params, self.plant.observe(s), reference, horizon)
+        return actions, lambda a: rollout_cost(self.plant, s, a, reference, horizon, self.config.rollout_unroll)[0]
+
+    def state_costs(self, params, states, references, horizons):
+        """V of the policy's actions for each state."""
         def cost(s, reference, horizon):
-            actions = self.policy.apply(params, self.plant.observe(s), reference, horizon)
-            return rollout_cost(self.plant, s, actions, reference, horizon, self.config.rollout_unroll)[0]
-        values = jax.vmap(cost)(states, references, horizons)
+            actions, value = self._cost_fn(params, s, reference, horizon)
+            return value(actions)
+        return jax.vmap(cost)(states, references, horizons)
+
+    def loss(self, params, states, references, horizons):
+        """(objective, V of each state): what the gradient step minimises, by ``config.objective``."""
+        if self.config.objective == "newton_step":
+            def surrogate(s, reference, horizon):
+                actions, value = self._cost_fn(params, s, reference, horizon)
+                v, step = preconditioned_step(value, jax.lax.stop_gradient(actions), self.half_range)
+                return -jnp.sum(actions * step), v  # its gradient moves the actions along their Newton step
+            objective, values = jax.vmap(surrogate)(states, references, horizons)
+            return objective.mean(), values
+        values = self.state_costs(params, states, references, horizons)
         if self.config.objective == "mean_log_cost":
             return jnp.log(values + 1e-6).mean(), values
         return values.mean(), values
@@ -171,7 +200,7 @@ class Trainer:
     def evaluation_cost(self, params):
         """Mean cost per step, V / N, of the policy on the held-out set."""
         states, references, horizons = self.evaluation_set
-        return jnp.mean(self.loss(params, states, references, horizons)[1] / horizons)
+        return jnp.mean(self.state_costs(params, states, references, horizons) / horizons)
 
     def evaluate(self, params) -> dict:
         """What every chunk logs about the current policy: the held-out cost per step and, for
@@ -189,6 +218,8 @@ class Trainer:
         # on a CPU.
         k_params, k_envs, k_fill, k_run = jax.random.split(key, 4)
         params = jax.jit(self.policy.init)(k_params)
+        if self.config.init_from:
+            params = initial_policy(self.config.init_from, params)
         start = jax.jit(jax.vmap(self._start))
         envs = self._reset(k_envs, self.config.n_envs, start)
         n_s = envs.states.shape[1]
