@@ -108,6 +108,9 @@ def test_a_changed_run_gets_its_own_default_folder(tmp_path):
     assert folder("--preset", "tiny", "--steps", "50") == "runs/vehicle-transmpc-tiny-steps50"
     assert folder("--dynamics", "mjx", "--seed", "2", "--set", "batch_size=512") == \
         "runs/vehicle-mjx-transmpc-default-batch_size512-seed2"
+    tuned = ("--preset", "tiny", "--init-from", "checkpoints/vehicle-transmpc-default")
+    assert make_config(parse_args(tuned)).init_from == "checkpoints/vehicle-transmpc-default"
+    assert folder(*tuned).startswith("runs/vehicle-transmpc-tiny-init_from")
     model = folder("--set", 'model={"d_embed": 32, "n_heads": 2, "d_ff": 64, "n_layers": 1}')
     assert model.startswith("runs/vehicle-transmpc-default-model") and len(model) < 50
     assert folder("--set", 'model={"d_embed": 32, "n_heads": 2, "d_ff": 64, "n_layers": 2}') != model

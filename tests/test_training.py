@@ -80,6 +80,19 @@ def test_existing_run_is_not_overwritten_and_resume_needs_same_config(tiny_run, 
         train(tiny_config.replace(seed=99), run_dir, resume=True)
 
 
+def test_a_run_can_start_from_a_trained_policy(tiny_run, tiny_config):
+    run_dir, trained = tiny_run
+    config = tiny_config.replace(init_from=str(run_dir))
+    state = build(config)[1].init(jax.random.PRNGKey(config.seed))
+    for a, b in zip(jax.tree.leaves(state.params), jax.tree.leaves(trained.params)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    wider = config.replace(model={**config.model, "d_embed": 2 * config.model["d_embed"]})
+    with pytest.raises(ValueError, match="init_from=.*does not match"):
+        build(wider)[1].init(jax.random.PRNGKey(config.seed))
+    with pytest.raises(ValueError, match="init_from='no/such/run': .*holds no trained policy"):
+        build(config.replace(init_from="no/such/run"))[1].init(jax.random.PRNGKey(config.seed))
+
+
 def test_nan_batch_is_skipped_not_applied(tiny_config):
     policy, trainer = build(tiny_config)
     state = trainer.init(jax.random.PRNGKey(0))

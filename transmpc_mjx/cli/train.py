@@ -31,6 +31,8 @@ def parse_args(argv=None, prog: str = "transmpc-train") -> argparse.Namespace:
     parser.add_argument("--seed", type=int, help="random seed (default: the preset's)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=JSON",
                         help="override any config value, e.g. --set batch_size=512 --set 'model={\"d_embed\":128}'")
+    parser.add_argument("--init-from", metavar="RUN", help="start from the trained policy of run folder RUN (same policy "
+                                                           "and architecture) instead of a random one: fine-tuning")
     parser.add_argument("--out", type=Path, help="run folder (default: runs/<plant>[-mjx]-<policy>-<preset>, plus "
                                                  "the --steps/--seed/--set changes, e.g. ...-default-steps50)")
     mode = parser.add_mutually_exclusive_group()
@@ -53,7 +55,7 @@ def make_config(args) -> TrainConfig:
         raise ValueError(f"plant {args.plant!r}: a {ref.kind} model steps on the host and cannot be trained through; "
                          f"train on one of {', '.join(naming.TRAINABLE_KINDS)} (eval takes {ref.kind} models)")
     overrides = {"plant": ref.task, "policy": args.policy, "dynamics": ref.kind,
-                 "steps": args.steps, "seed": args.seed, **parse_overrides(args.set)}
+                 "steps": args.steps, "seed": args.seed, "init_from": args.init_from, **parse_overrides(args.set)}
     base = preset_config(args.preset)
     steps = overrides["steps"] or base.steps
     chunk = overrides.get("chunk", base.chunk)
@@ -68,10 +70,10 @@ def _largest_divisor(n: int, at_most: int) -> int:
 
 
 def default_out(args, config: TrainConfig) -> Path:
-    """``runs/<plant>[-mjx]-<policy>-<preset>``, plus one part per --steps/--seed/--set value, so a
-    shortened or changed run never lands in the folder of the preset's own run."""
+    """``runs/<plant>[-mjx]-<policy>-<preset>``, plus one part per --steps/--seed/--init-from/--set
+    value, so a shortened or changed run never lands in the folder of the preset's own run."""
     parts = [Path(config.plant).stem + ("-mjx" if config.dynamics == "mjx" else ""), config.policy, config.preset]
-    changes = {"steps": args.steps, "seed": args.seed, **parse_overrides(args.set)}
+    changes = {"steps": args.steps, "seed": args.seed, "init_from": args.init_from, **parse_overrides(args.set)}
     for key, value in sorted((k, v) for k, v in changes.items() if v is not None):
         text = json.dumps(value, sort_keys=True)
         parts.append(key + (text if text.replace(".", "").replace("-", "").isalnum() and len(text) <= 12

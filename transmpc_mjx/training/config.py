@@ -6,7 +6,7 @@ import json
 from dataclasses import dataclass, field
 
 
-OBJECTIVES = ("mean_cost", "mean_log_cost", "newton_step")
+OBJECTIVES = ("mean_cost", "mean_log_cost")
 
 
 @dataclass(frozen=True)
@@ -40,8 +40,7 @@ class TrainConfig:
       objective: "mean_cost" minimises the batch mean of V (the paper); "mean_log_cost" the mean of
         log V, which has the same minimiser for each state but weighs states by relative rather
         than absolute suboptimality, so near-reference states (tiny V) are not drowned out by
-        large recoveries; "newton_step" moves each state's actions along their own Newton step of V
-        (``training.newton``), so directions where V is flat converge as fast as the others.
+        large recoveries.
       rollout_unroll: steps of the N-step rollout per compiled loop iteration (1 loops, n_max
         unrolls fully: fewer, fused GPU kernels; same values up to float rounding).
       devices: accelerators the environments and minibatch are sharded over (0: all visible);

@@ -30,7 +30,6 @@ from transmpc_mjx.policies import Policy
 from transmpc_mjx.training.buffer import ReplayBuffer
 from transmpc_mjx.training.checkpoint import load_policy_params
 from transmpc_mjx.training.config import TrainConfig
-from transmpc_mjx.training.newton import preconditioned_step
 from transmpc_mjx.training.validation import closed_loop_costs, make_validation_set, validation_metrics
 
 
@@ -103,7 +102,6 @@ class Trainer:
     def __init__(self, config: TrainConfig, plant: Plant, policy: Policy):
         self.config, self.plant, self.policy = config, plant, policy
         self.optimizer = make_optimizer(config)
-        self.half_range = 0.5 * (jnp.asarray(plant.u_high) - jnp.asarray(plant.u_low))
         self.table_len = config.episode_len + config.n_max + 1
         self.mesh = data_mesh(config)
         self.replicated = NamedSharding(self.mesh, PartitionSpec())
@@ -149,27 +147,15 @@ class Trainer:
         return envs, {"invalid_env_fraction": jnp.mean(~valid), "lost_env_fraction": jnp.mean(lost & valid)}
 
     # ----------------------------------------------------------------- learning
-    def _cost_fn(self, params, s, reference, horizon):
-        """The policy's actions for one state and V as a function of an action sequence."""
-        actions = self.policy.apply(params, self.plant.observe(s), reference, horizon)
-        return actions, lambda a: rollout_cost(self.plant, s, a, reference, horizon, self.config.rollout_unroll)[0]
-
     def state_costs(self, params, states, references, horizons):
         """V of the policy's actions for each state."""
         def cost(s, reference, horizon):
-            actions, value = self._cost_fn(params, s, reference, horizon)
-            return value(actions)
+            actions = self.policy.apply(params, self.plant.observe(s), reference, horizon)
+            return rollout_cost(self.plant, s, actions, reference, horizon, self.config.rollout_unroll)[0]
         return jax.vmap(cost)(states, references, horizons)
 
     def loss(self, params, states, references, horizons):
         """(objective, V of each state): what the gradient step minimises, by ``config.objective``."""
-        if self.config.objective == "newton_step":
-            def surrogate(s, reference, horizon):
-                actions, value = self._cost_fn(params, s, reference, horizon)
-                v, step = preconditioned_step(value, jax.lax.stop_gradient(actions), self.half_range)
-                return -jnp.sum(actions * step), v  # its gradient moves the actions along their Newton step
-            objective, values = jax.vmap(surrogate)(states, references, horizons)
-            return objective.mean(), values
         values = self.state_costs(params, states, references, horizons)
         if self.config.objective == "mean_log_cost":
             return jnp.log(values + 1e-6).mean(), values
