@@ -4,7 +4,8 @@ At IPOPT's optima of the open-loop accuracy states (cached by ``python -m eval a
 reduced curvature of V in each first-action input (the Schur complement of the JAX Hessian in
 float64) gives the relative increase of V for an error of 1% of the input range. The Hessian's
 eigenvalue range (its condition number) says whether V is ill-conditioned in the actions, i.e.
-whether a second-order (Newton-preconditioned) objective could speed up learning the optimum.
+whether a second-order (Newton-preconditioned) objective could speed up learning the optimum,
+in the inputs' own units and with each input in units of half its range (the policy's output scale).
 
     python scripts/first_action_flatness.py --horizons 1 5 20
 """
@@ -50,16 +51,19 @@ def main() -> None:
                                                jnp.asarray(references[i, :horizon]), horizon)[0]
             u = jnp.asarray(optima["U"][i].reshape(-1))
             hessian, value = np.asarray(jax.hessian(cost)(u)), float(cost(u))
-            eigenvalues.append(np.linalg.eigvalsh(hessian)[[0, -1]])
+            half = np.tile(0.5 * span, horizon)  # each input in units of half its range: the policy's tanh scale
+            eigenvalues.append([*np.linalg.eigvalsh(hessian)[[0, -1]], *np.linalg.eigvalsh(half[:, None] * hessian * half)[[0, -1]]])
             increases.append([0.5 * reduced_curvature(hessian, j) * (0.01 * span[j]) ** 2 / value
                               for j in range(plant.n_u)])
         median = np.median(increases, axis=0)
         print(f"N={horizon}: relative V increase from a 1% first-action error, median over {len(increases)} "
               "states: " + ", ".join(f"{name} {m:.2e}" for name, m in zip(plant.input_names, median)))
-        low, high = np.median(eigenvalues, axis=0)
-        condition = [hi / lo for lo, hi in eigenvalues]
+        low, high, _, _ = np.median(eigenvalues, axis=0)
+        condition = [hi / lo for lo, hi, _, _ in eigenvalues]
+        scaled = [hi / lo for _, _, lo, hi in eigenvalues]
         print(f"      Hessian eigenvalues (median): smallest {low:.3g}, largest {high:.3g}; condition number "
-              f"median {np.median(condition):.0f}, largest {np.max(condition):.0f}")
+              f"median {np.median(condition):.0f}, largest {np.max(condition):.0f}; with inputs in half-ranges "
+              f"median {np.median(scaled):.0f}, largest {np.max(scaled):.0f}")
 
 
 if __name__ == "__main__":

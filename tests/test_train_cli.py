@@ -149,6 +149,7 @@ def test_a_misspelt_model_key_is_refused():
     (["--set", "nonsense=3"], "unknown config option"),
     (["--set", "novalue"], "KEY=VALUE"),
     (["--resume"], "holds no"),
+    (["--init-from", "no/such/run"], "--init-from no/such/run: no trained policy there"),
 ])
 def test_train_cli_bad_input(tmp_path, capsys, argv, message):
     assert main(argv + ["--preset", "tiny", "--out", str(tmp_path / "x"), "--no-summary"]) == 2

@@ -1,5 +1,6 @@
 """Training: the cost falls, checkpoints round-trip, resume equals an uninterrupted run, NaN guard."""
 import json
+import shutil
 
 import jax
 import jax.numpy as jnp
@@ -80,17 +81,28 @@ def test_existing_run_is_not_overwritten_and_resume_needs_same_config(tiny_run, 
         train(tiny_config.replace(seed=99), run_dir, resume=True)
 
 
-def test_a_run_can_start_from_a_trained_policy(tiny_run, tiny_config):
-    run_dir, trained = tiny_run
-    config = tiny_config.replace(init_from=str(run_dir))
-    state = build(config)[1].init(jax.random.PRNGKey(config.seed))
-    for a, b in zip(jax.tree.leaves(state.params), jax.tree.leaves(trained.params)):
-        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+def test_a_run_can_start_from_a_trained_policy_and_resume_without_it(tiny_run, tiny_config, tmp_path):
+    trained_dir, trained = tiny_run
+    source = tmp_path / "source"
+    shutil.copytree(trained_dir, source)
+    config = tiny_config.replace(init_from=str(source))
+    run_dir = tmp_path / "tuned"
+    started = train(config, run_dir, stop_after=config.chunk)
+    assert started.metrics[0]["eval_cost_per_step"] == trained.metrics[-1]["eval_cost_per_step"]
+    record = json.loads((run_dir / "init_from.json").read_text())
+    assert record["init_from"] == str(source.resolve()) and len(record["policy_sha256"]) == 64
+    shutil.rmtree(source)  # a resumed fine-tune has its own checkpoint: the source is not needed
+    finished = train(config, run_dir, resume=True)
+    assert int(finished.state.step) == config.steps
+
+
+def test_init_from_refuses_another_architecture_or_a_folder_without_a_run(tiny_run, tiny_config):
+    config = tiny_config.replace(init_from=str(tiny_run[0]))
     wider = config.replace(model={**config.model, "d_embed": 2 * config.model["d_embed"]})
-    with pytest.raises(ValueError, match="init_from=.*does not match"):
-        build(wider)[1].init(jax.random.PRNGKey(config.seed))
-    with pytest.raises(ValueError, match="init_from='no/such/run': .*holds no trained policy"):
-        build(config.replace(init_from="no/such/run"))[1].init(jax.random.PRNGKey(config.seed))
+    with pytest.raises(ValueError, match="init_from=.*same policy and architecture; the source has model"):
+        train(wider, stop_after=0)
+    with pytest.raises(ValueError, match="init_from='no/such/run': no/such/run is not a TransMPC run folder"):
+        train(config.replace(init_from="no/such/run"), stop_after=0)
 
 
 def test_nan_batch_is_skipped_not_applied(tiny_config):

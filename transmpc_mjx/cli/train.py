@@ -34,7 +34,7 @@ def parse_args(argv=None, prog: str = "transmpc-train") -> argparse.Namespace:
     parser.add_argument("--init-from", metavar="RUN", help="start from the trained policy of run folder RUN (same policy "
                                                            "and architecture) instead of a random one: fine-tuning")
     parser.add_argument("--out", type=Path, help="run folder (default: runs/<plant>[-mjx]-<policy>-<preset>, plus "
-                                                 "the --steps/--seed/--set changes, e.g. ...-default-steps50)")
+                                                 "the --steps/--seed/--init-from/--set changes, e.g. ...-default-steps50)")
     mode = parser.add_mutually_exclusive_group()
     mode.add_argument("--resume", action="store_true",
                       help="continue the run in --out from its last checkpoint (one killed before its first "
@@ -159,6 +159,8 @@ def main(argv=None, prog: str = "transmpc-train") -> int:
             note = run_folder.plan_run(folder, folder_config, args.resume, args.overwrite).note
             if note:
                 print(note, file=sys.stderr)
+        if config.init_from and not args.resume and not (Path(config.init_from) / run_folder.POLICY_DIR).is_dir():
+            raise ValueError(f"--init-from {config.init_from}: no trained policy there (no {run_folder.POLICY_DIR}/ folder)")
         from transmpc_mjx import plants, policies
         from transmpc_mjx.training import train
         from transmpc_mjx.training.horizon_set import train_horizon_set

@@ -9,6 +9,7 @@ of the run folder (config, log) is :mod:`transmpc_mjx.training.run_folder`.
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
@@ -57,6 +58,16 @@ def save_policy(run_dir: Path, params) -> None:
         os.replace(target, old)
     os.replace(staging, target)
     shutil.rmtree(old, ignore_errors=True)
+
+
+def policy_digest(run_dir: Path) -> str:
+    """SHA-256 over the files of ``run_dir/policy`` (names and contents, in sorted order): which
+    parameters a run folder held, even after the folder is retrained or deleted."""
+    digest = hashlib.sha256()
+    root = Path(run_dir) / POLICY_DIR
+    for path in sorted(p for p in root.rglob("*") if p.is_file()):
+        digest.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()
 
 
 def load_policy_params(run_dir: Path, template):

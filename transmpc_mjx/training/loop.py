@@ -28,7 +28,7 @@ from transmpc_mjx.cost import rollout_cost
 from transmpc_mjx.plants import Plant
 from transmpc_mjx.policies import Policy
 from transmpc_mjx.training.buffer import ReplayBuffer
-from transmpc_mjx.training.checkpoint import load_policy_params
+from transmpc_mjx.training.checkpoint import load_config, load_policy_params, policy_digest
 from transmpc_mjx.training.config import TrainConfig
 from transmpc_mjx.training.validation import closed_loop_costs, make_validation_set, validation_metrics
 
@@ -65,12 +65,21 @@ def update_average(average, params, step, decay: float):
     return jax.tree.map(lambda a, p: rate * a + (1.0 - rate) * p, average, params)
 
 
-def initial_policy(run_dir: str, template):
-    """The trained policy of ``run_dir`` as a run's starting parameters (``TrainConfig.init_from``)."""
+def initial_policy(config: TrainConfig, template):
+    """The trained policy of run folder ``config.init_from`` as a run's starting parameters, and a
+    record of it (the folder and the SHA-256 of its policy files). The source must have the same
+    policy, N_max and architecture; the plant may differ (its model, e.g. analytic -> MJX)."""
+    source = Path(config.init_from)
     try:
-        return jax.tree.map(jnp.asarray, load_policy_params(Path(run_dir), template))
+        saved = load_config(source)
+        differences = [f"{name} {getattr(saved, name)!r} (this run: {getattr(config, name)!r})"
+                       for name in ("policy", "n_max", "model") if getattr(saved, name) != getattr(config, name)]
+        if differences:
+            raise ValueError("fine-tuning needs the same policy and architecture; the source has " + "; ".join(differences))
+        params = load_policy_params(source, template)
     except ValueError as error:
-        raise ValueError(f"init_from={run_dir!r}: {error}") from None
+        raise ValueError(f"init_from={config.init_from!r}: {error}") from None
+    return jax.tree.map(jnp.asarray, params), {"init_from": str(source.resolve()), "policy_sha256": policy_digest(source)}
 
 
 def reference_window(table, t, n_max: int):
@@ -204,8 +213,6 @@ class Trainer:
         # on a CPU.
         k_params, k_envs, k_fill, k_run = jax.random.split(key, 4)
         params = jax.jit(self.policy.init)(k_params)
-        if self.config.init_from:
-            params = initial_policy(self.config.init_from, params)
         start = jax.jit(jax.vmap(self._start))
         envs = self._reset(k_envs, self.config.n_envs, start)
         n_s = envs.states.shape[1]
@@ -214,6 +221,12 @@ class Trainer:
         buffer = buffer.add(seed_envs.states, self._windows(seed_envs))
         state = TrainState(params=params, average=jax.tree.map(jnp.copy, params), opt_state=self.optimizer.init(params), envs=envs,
                            buffer=buffer, key=k_run, step=jnp.zeros((), jnp.int32))
+        return jax.device_put(state, self.shardings(state))
+
+    def start_from(self, state: TrainState, params) -> TrainState:
+        """``state`` with ``params`` as both the iterate and its moving average (a fine-tune's start;
+        Adam's moments start at zero whatever the parameters)."""
+        state = state.replace(params=params, average=jax.tree.map(jnp.copy, params))
         return jax.device_put(state, self.shardings(state))
 
     def shardings(self, state: TrainState) -> TrainState:

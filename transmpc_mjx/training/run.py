@@ -1,6 +1,7 @@
 """``train(config, run_dir)``: the whole training run behind one call, with checkpoints and resume."""
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,7 +15,7 @@ from transmpc_mjx.plants.naming import TRAINABLE_KINDS
 from transmpc_mjx.policies import Policy, count_parameters, make_policy
 from transmpc_mjx.training import checkpoint, run_folder
 from transmpc_mjx.training.config import TrainConfig
-from transmpc_mjx.training.loop import Trainer, TrainState
+from transmpc_mjx.training.loop import Trainer, TrainState, initial_policy
 
 
 @dataclass
@@ -72,6 +73,11 @@ def train(config: TrainConfig, run_dir: str | Path | None = None, resume: bool =
         if plan.restore:
             state = checkpoint.restore_train_state(manager, state)
             run_folder.truncate_log(run_dir, int(state.step))
+    if config.init_from and not (plan is not None and plan.restore):  # a resumed run has its own state
+        params, source = initial_policy(config, state.params)
+        state = trainer.start_from(state, params)
+        if run_dir is not None:
+            run_folder.write_text_atomic(run_dir / run_folder.INIT_FILE, json.dumps(source, indent=2) + "\n")
     metrics: list[dict] = []
     out_of_time = False
     if int(state.step) == 0:

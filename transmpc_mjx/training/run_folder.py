@@ -23,7 +23,8 @@ from pathlib import Path
 from transmpc_mjx.training.config import TrainConfig
 
 CONFIG_FILE, LOG_FILE, POLICY_DIR, STATE_DIR = "config.json", "log.jsonl", "policy", "train_state"
-RUN_ENTRIES = (CONFIG_FILE, LOG_FILE, POLICY_DIR, STATE_DIR, f".{POLICY_DIR}.tmp", f".{POLICY_DIR}.old")
+INIT_FILE = "init_from.json"  # which policy a fine-tuned run started from (TrainConfig.init_from)
+RUN_ENTRIES = (CONFIG_FILE, LOG_FILE, POLICY_DIR, STATE_DIR, INIT_FILE, f".{POLICY_DIR}.tmp", f".{POLICY_DIR}.old")
 
 
 # ----------------------------------------------------------------------------------- text files
