@@ -6,7 +6,7 @@ import json
 from dataclasses import dataclass, field
 
 
-OBJECTIVES = ("mean_cost", "mean_log_cost", "newton_step")
+OBJECTIVES = ("mean_cost", "mean_log_cost")
 
 
 @dataclass(frozen=True)

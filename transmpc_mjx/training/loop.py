@@ -30,7 +30,6 @@ from transmpc_mjx.policies import Policy
 from transmpc_mjx.training.buffer import ReplayBuffer
 from transmpc_mjx.training.checkpoint import load_config, load_policy_params, policy_digest
 from transmpc_mjx.training.config import TrainConfig
-from transmpc_mjx.training.newton import preconditioned_step
 from transmpc_mjx.training.validation import closed_loop_costs, make_validation_set, validation_metrics
 
 
@@ -112,7 +111,6 @@ class Trainer:
     def __init__(self, config: TrainConfig, plant: Plant, policy: Policy):
         self.config, self.plant, self.policy = config, plant, policy
         self.optimizer = make_optimizer(config)
-        self.half_range = 0.5 * (jnp.asarray(plant.u_high) - jnp.asarray(plant.u_low))
         self.table_len = config.episode_len + config.n_max + 1
         self.mesh = data_mesh(config)
         self.replicated = NamedSharding(self.mesh, PartitionSpec())
@@ -167,15 +165,6 @@ class Trainer:
 
     def loss(self, params, states, references, horizons):
         """(objective, V of each state): what the gradient step minimises, by ``config.objective``."""
-        if self.config.objective == "newton_step":
-            def surrogate(s, reference, horizon):
-                actions = self.policy.apply(params, self.plant.observe(s), reference, horizon)
-                value = lambda a: rollout_cost(self.plant, s, a, reference, horizon, self.config.rollout_unroll)[0]  # noqa: E731
-                v, step = preconditioned_step(value, jax.lax.stop_gradient(actions), self.half_range)
-                # the gradient of 1/2 |(a - (a + step)) / half_range|^2: each input weighted per unit of its range
-                return -jnp.sum(actions * step / self.half_range ** 2), v
-            objective, values = jax.vmap(surrogate)(states, references, horizons)
-            return objective.mean(), values
         values = self.state_costs(params, states, references, horizons)
         if self.config.objective == "mean_log_cost":
             return jnp.log(values + 1e-6).mean(), values
