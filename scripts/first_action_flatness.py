@@ -42,7 +42,8 @@ def main() -> None:
     span = np.asarray(plant.u_high) - np.asarray(plant.u_low)
     for horizon in args.horizons:
         optima = ipopt_optima(plant, states, references, horizon, IpoptOptions.tight(), progress=False)
-        increases, eigenvalues = [], []
+        increases, eigenvalues, scaled_conditions = [], [], []
+        half = np.tile(0.5 * span, horizon)  # each input in units of half its range: the policy's tanh scale
         for i in range(0, len(states), args.every):
             first = optima["U"][i, 0]
             if np.any(np.abs(first) > np.asarray(plant.u_high) - 1e-3):
@@ -51,19 +52,19 @@ def main() -> None:
                                                jnp.asarray(references[i, :horizon]), horizon)[0]
             u = jnp.asarray(optima["U"][i].reshape(-1))
             hessian, value = np.asarray(jax.hessian(cost)(u)), float(cost(u))
-            half = np.tile(0.5 * span, horizon)  # each input in units of half its range: the policy's tanh scale
-            eigenvalues.append([*np.linalg.eigvalsh(hessian)[[0, -1]], *np.linalg.eigvalsh(half[:, None] * hessian * half)[[0, -1]]])
+            eigenvalues.append(np.linalg.eigvalsh(hessian)[[0, -1]])
+            scaled = np.linalg.eigvalsh(half[:, None] * hessian * half)
+            scaled_conditions.append(scaled[-1] / scaled[0])
             increases.append([0.5 * reduced_curvature(hessian, j) * (0.01 * span[j]) ** 2 / value
                               for j in range(plant.n_u)])
         median = np.median(increases, axis=0)
         print(f"N={horizon}: relative V increase from a 1% first-action error, median over {len(increases)} "
               "states: " + ", ".join(f"{name} {m:.2e}" for name, m in zip(plant.input_names, median)))
-        low, high, _, _ = np.median(eigenvalues, axis=0)
-        condition = [hi / lo for lo, hi, _, _ in eigenvalues]
-        scaled = [hi / lo for _, _, lo, hi in eigenvalues]
+        low, high = np.median(eigenvalues, axis=0)
+        condition = [hi / lo for lo, hi in eigenvalues]
         print(f"      Hessian eigenvalues (median): smallest {low:.3g}, largest {high:.3g}; condition number "
               f"median {np.median(condition):.0f}, largest {np.max(condition):.0f}; with inputs in half-ranges "
-              f"median {np.median(scaled):.0f}, largest {np.max(scaled):.0f}")
+              f"median {np.median(scaled_conditions):.0f}, largest {np.max(scaled_conditions):.0f}")
 
 
 if __name__ == "__main__":

@@ -28,8 +28,9 @@ from transmpc_mjx.cost import rollout_cost
 from transmpc_mjx.plants import Plant
 from transmpc_mjx.policies import Policy
 from transmpc_mjx.training.buffer import ReplayBuffer
-from transmpc_mjx.training.checkpoint import load_config, load_policy_params, policy_digest
+from transmpc_mjx.training.checkpoint import load_policy_params, policy_digest
 from transmpc_mjx.training.config import TrainConfig
+from transmpc_mjx.training.run_folder import load_config
 from transmpc_mjx.training.validation import closed_loop_costs, make_validation_set, validation_metrics
 
 
@@ -219,13 +220,13 @@ class Trainer:
         buffer = ReplayBuffer.empty(self.config.buffer_size, n_s, self.config.n_max, self.plant.n_ref)
         seed_envs = self._reset(k_fill, min(self.config.buffer_size, 8 * self.config.batch_size), start)
         buffer = buffer.add(seed_envs.states, self._windows(seed_envs))
-        state = TrainState(params=params, average=jax.tree.map(jnp.copy, params), opt_state=self.optimizer.init(params), envs=envs,
+        state = TrainState(params=params, average=params, opt_state=self.optimizer.init(params), envs=envs,
                            buffer=buffer, key=k_run, step=jnp.zeros((), jnp.int32))
-        return jax.device_put(state, self.shardings(state))
+        return self.start_from(state, params)
 
     def start_from(self, state: TrainState, params) -> TrainState:
-        """``state`` with ``params`` as both the iterate and its moving average (a fine-tune's start;
-        Adam's moments start at zero whatever the parameters)."""
+        """``state`` with ``params`` as both the iterate and its moving average, placed on the mesh
+        (a run's start, random or a fine-tune's: Adam's moments start at zero whatever the parameters)."""
         state = state.replace(params=params, average=jax.tree.map(jnp.copy, params))
         return jax.device_put(state, self.shardings(state))
 
