@@ -8,12 +8,17 @@ import sys
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
+import onnx
+import onnxruntime as ort
 import pytest
+from onnx import helper
 
 from transmpc_mjx import Controller, get_plant, load_controller, make_policy
 from transmpc_mjx.deploy import transmpc_onnx
-from transmpc_mjx.deploy.onnx_export import export_onnx, export_onnx_run, graphs_of, max_differences
+from transmpc_mjx.deploy.lowering import Graph, Tensor, lower_jaxpr, prune
+from transmpc_mjx.deploy.onnx_export import IR_VERSION, export_onnx, export_onnx_run, graphs_of, max_differences
 from transmpc_mjx.export import sample_problems
 from transmpc_mjx.training import checkpoint, preset_config, run_folder
 
@@ -75,6 +80,50 @@ def test_fixed_shape_graphs_and_folder_loading(exported):
     assert all(ctrl.graphs[n].meta["fixed_shape"] for n in ctrl.horizons)
     problems = sample_problems(controller.plant, controller.n_max, ctrl.horizons, count=200, seed=1)
     assert max(max_differences(ctrl, controller, problems).values()) < 1e-5
+
+
+def test_fixed_shape_graph_spends_no_node_on_constants(exported):
+    """Per-N graphs carry no all-true mask, no constant select and no identity node, and the
+    vehicle's feature scalings are folded into the embedding weights (a runtime pays per node)."""
+    _, folder = exported
+    nodes = onnx.load(folder / "policy_N05.onnx").graph.node
+    ops = {node.op_type for node in nodes}
+    assert not ops & {"Where", "Div", "Identity", "Sin", "Neg"}, ops
+    assert all(len([i for i in node.input if i]) == 3 for node in nodes if node.op_type == "Attention")
+    assert nodes[-1].output[0] == "actions"
+
+
+def lowered(fn, *shapes):
+    """``fn`` traced at float32 ``shapes`` and lowered: (the ONNX op types, a session)."""
+    jaxpr = jax.make_jaxpr(fn)(*(jax.ShapeDtypeStruct(s, np.float32) for s in shapes))
+    g = Graph()
+    inputs = [Tensor(f"x{i}", s, np.dtype(np.float32)) for i, s in enumerate(shapes)]
+    (out,) = lower_jaxpr(g, jaxpr.jaxpr, jaxpr.consts, inputs)
+    graph = helper.make_graph(g.nodes, "f", [helper.make_tensor_value_info(t.name, onnx.TensorProto.FLOAT, t.shape)
+                                              for t in inputs],
+                              [helper.make_tensor_value_info(out.name, onnx.TensorProto.FLOAT, None)], initializer=g.initializers)
+    prune(graph)
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 20)], ir_version=IR_VERSION)
+    return [n.op_type for n in graph.node], ort.InferenceSession(model.SerializeToString(), providers=["CPUExecutionProvider"])
+
+
+def test_affine_feature_chains_fold_into_the_next_matmul():
+    """(x / s - o) @ W + b lowers to one MatMul and one Add with folded weights, and equals JAX;
+    a chain something else also reads keeps its nodes for that reader."""
+    rng = np.random.default_rng(0)
+    s, o, w, b = (rng.uniform(0.5, 2, 3), rng.normal(size=3), rng.normal(size=(3, 4)), rng.normal(size=4))
+    x = rng.normal(size=(5, 3)).astype(np.float32)
+    folded = lambda v: (v / s - o) @ w + b  # noqa: E731
+    ops, session = lowered(folded, (5, 3))
+    assert ops == ["MatMul", "Add"]
+    np.testing.assert_allclose(session.run(None, {"x0": x})[0], folded(x.astype(np.float64)), rtol=1e-5, atol=1e-5)
+    def shared(v):
+        z = v / s - o
+        return jnp.concatenate([z @ w + b, z], axis=1)
+
+    ops, session = lowered(shared, (5, 3))
+    assert ops.count("MatMul") == 1 and "Div" in ops
+    np.testing.assert_allclose(session.run(None, {"x0": x})[0], shared(x.astype(np.float64)), rtol=1e-5, atol=1e-5)
 
 
 @pytest.mark.parametrize("name, sizes, attention", [

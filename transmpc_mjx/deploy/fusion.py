@@ -18,7 +18,7 @@ import numpy as np
 from jax.extend import core as jcore
 from jax._src.core import ShapedArray
 
-from transmpc_mjx.deploy.lowering import RULES, Graph, i64
+from transmpc_mjx.deploy.lowering import RULES, Graph, Tensor, i64
 
 BLOCK = jcore.Primitive("onnx_block")
 BLOCK.def_abstract_eval(lambda *avals, kind, attrs, out_shape, out_dtype: ShapedArray(out_shape, out_dtype))
@@ -97,14 +97,17 @@ def _emit_attention(g: Graph, a, heads: int, mode: str):
         scale = np.concatenate([np.full(width, 1 / np.sqrt(d_head)), np.ones(2 * width)]).astype(kernel.dtype)
         kernel, bias = kernel * scale, bias * scale
     qkv = g.op("Add", g.op("MatMul", x, kernel), bias)  # 2-D, so the runtime fuses it into one Gemm
+    if not isinstance(mask, Tensor) and np.all(mask):  # a fixed-N graph: every key valid, no mask input
+        mask = None
     if mode == "fused":  # the operator wants a batch axis: (1, T, width)
         q, k, v = g.op("Split", g.op("Unsqueeze", qkv, i64([0])), i64([width] * 3), axis=-1, outputs=3)
-        mixed = g.op("Attention", q, k, v, g.op("Unsqueeze", mask, i64([0])), q_num_heads=heads, kv_num_heads=heads)
+        mixed = g.op("Attention", q, k, v, None if mask is None else g.op("Unsqueeze", mask, i64([0])),
+                     q_num_heads=heads, kv_num_heads=heads)
         return g.op("Add", g.op("MatMul", g.op("Squeeze", mixed, i64([0])), wo.reshape(width, -1)), bo)
     q, k, v = g.op("Split", qkv, i64([width] * 3), axis=-1, outputs=3)
     split = lambda t, perm: g.op("Transpose", g.op("Reshape", t, i64([0, heads, d_head])), perm=perm)  # noqa: E731
     scores = g.op("MatMul", split(q, [1, 0, 2]), split(k, [1, 2, 0]))  # (heads, T, T)
-    masked = g.op("Where", mask, scores, np.asarray(np.finfo(np.float32).min, np.float32))
+    masked = scores if mask is None else g.op("Where", mask, scores, np.asarray(np.finfo(np.float32).min, np.float32))
     mixed = g.op("MatMul", g.op("Softmax", masked, axis=-1), split(v, [1, 0, 2]))
     mixed = g.op("Reshape", g.op("Transpose", mixed, perm=[1, 0, 2]), i64([0, width]))
     return g.op("Add", g.op("MatMul", mixed, wo.reshape(width, -1)), bo)

@@ -43,6 +43,7 @@ class Graph:
         self.initializers: list[onnx.TensorProto] = []
         self._ids = itertools.count()
         self.picks: dict[str, tuple] = {}  # one-element slices: name -> (source, axis, index)
+        self.affine: dict[str, tuple] = {}  # per-feature affine chains: name -> (root Tensor, scale, shift)
 
     def fresh(self, hint: str) -> str:
         return f"{hint}_{next(self._ids)}"
@@ -141,8 +142,59 @@ UNARY = {"neg": "Neg", "exp": "Exp", "log": "Log", "tanh": "Tanh", "sin": "Sin",
          "sqrt": "Sqrt", "abs": "Abs", "logistic": "Sigmoid", "erf": "Erf", "floor": "Floor", "ceil": "Ceil",
          "sign": "Sign", "not": "Not"}
 
+# x + 0, x - 0, x * 1 and x / 1 with a constant 0 or 1 that does not widen x: x itself, no node
+IDENTITY_OPERAND = {"Add": (0.0, (0, 1)), "Sub": (0.0, (1,)), "Mul": (1.0, (0, 1)), "Div": (1.0, (1,))}
+
+
+def _binary(g, eqn, a, op):
+    out = eqn.outvars[0].aval
+    tensor_side = next((i for i, v in enumerate(a) if isinstance(v, Tensor)), None)
+    if len([v for v in a if isinstance(v, Tensor)]) != 1 or tuple(a[tensor_side].shape) != tuple(out.shape) \
+            or a[tensor_side].dtype != out.dtype:
+        return g.op(op, *a)
+    x, constant = a[tensor_side], np.asarray(a[1 - tensor_side])
+    neutral, sides = IDENTITY_OPERAND.get(op, (None, ()))
+    if 1 - tensor_side in sides and np.all(constant == neutral):
+        return x
+    chain = _affine_chain(g, x, constant, op, tensor_side)
+    if chain is None:
+        return g.op(op, *a)
+    root, scale, shift = chain
+    if root is not x and np.all(scale == 1):  # a bias after a folded chain: one Add from its root
+        result = g.op("Add", root, shift.astype(out.dtype))
+    else:
+        result = g.op(op, *a)
+    g.affine[result] = chain
+    return result
+
+
+def _affine_chain(g, x: Tensor, constant, op: str, tensor_side: int):
+    """``x op constant`` as ``root * scale + shift`` (per last-axis feature), or None when ``op``
+    with this constant is not such a map. A MatMul that consumes it folds the chain into its
+    weights (:func:`_fold_affine`): feature scalings before an embedding then cost no node."""
+    if not x.shape:
+        return None
+    width = x.shape[-1]
+    if constant.ndim > len(x.shape) or any(d != 1 for d in constant.shape[:-1]) \
+            or (constant.ndim and constant.shape[-1] not in (1, width)):
+        return None
+    c = np.broadcast_to(constant.reshape(-1) if constant.ndim else constant, (width,)).astype(np.float64)
+    if op == "Add":
+        scale, shift = np.ones(width), c
+    elif op == "Sub":
+        scale, shift = (np.ones(width), -c) if tensor_side == 0 else (-np.ones(width), c)
+    elif op == "Mul":
+        scale, shift = c, np.zeros(width)
+    elif op == "Div" and tensor_side == 0 and np.all(c != 0):
+        scale, shift = 1 / c, np.zeros(width)
+    else:
+        return None
+    root, scale0, shift0 = g.affine.get(x.name, (x, np.ones(width), np.zeros(width)))
+    return root, scale0 * scale, shift0 * scale + shift
+
+
 for _jax_name, _onnx_name in BINARY.items():
-    RULES[_jax_name] = lambda g, eqn, a, op=_onnx_name: g.op(op, *a)
+    RULES[_jax_name] = lambda g, eqn, a, op=_onnx_name: _binary(g, eqn, a, op)
 for _jax_name, _onnx_name in UNARY.items():
     RULES[_jax_name] = lambda g, eqn, a, op=_onnx_name: g.op(op, *a)
 
@@ -203,6 +255,11 @@ def _select_n(g, eqn, a):
     predicate, *cases = a
     if len(cases) != 2:
         raise NotImplementedError("select_n with more than two cases has no ONNX lowering")
+    out_shape = tuple(eqn.outvars[0].aval.shape)
+    if not isinstance(predicate, Tensor) and np.size(predicate) and np.all(predicate == predicate.flat[0]):
+        chosen = cases[int(predicate.flat[0])]  # a constant predicate (a fixed-N graph's mask): no node
+        if tuple(chosen.shape if isinstance(chosen, Tensor) else np.shape(chosen)) == out_shape:
+            return chosen
     if predicate.dtype != np.bool_:
         predicate = g.op("Cast", predicate, to=onnx.TensorProto.BOOL)
     return g.op("Where", predicate, cases[1], cases[0])
@@ -325,7 +382,8 @@ def _dot_general(g, eqn, a):
     lhs_rank, rhs_rank = len(lhs.shape), len(rhs.shape)
     if (not lhs_batch and tuple(lhs_contract) == (lhs_rank - 1,) and tuple(rhs_contract) == (0,)
             and rhs_rank <= 2):
-        return g.op("MatMul", lhs, rhs)
+        return _fold_affine(g, lhs, rhs) if isinstance(lhs, Tensor) and lhs.name in g.affine \
+            and not isinstance(rhs, Tensor) else g.op("MatMul", lhs, rhs)
     letters = iter("abcdefghijklmnopqrstuvwxyz")
     lhs_idx, rhs_idx = [next(letters) for _ in range(lhs_rank)], [None] * rhs_rank
     for l_dim, r_dim in zip([*lhs_contract, *lhs_batch], [*rhs_contract, *rhs_batch]):
@@ -335,6 +393,23 @@ def _dot_general(g, eqn, a):
     out = ([lhs_idx[d] for d in lhs_batch] + free(lhs_idx, {*lhs_contract, *lhs_batch})
            + free(rhs_idx, {*rhs_contract, *rhs_batch}))
     return g.op("Einsum", lhs, rhs, equation=f"{''.join(lhs_idx)},{''.join(rhs_idx)}->{''.join(out)}")
+
+
+def _fold_affine(g, lhs: Tensor, weights) -> str:
+    """``(root * scale + shift) @ W`` as ``root @ (scale W) + shift W``: the chain's nodes are left
+    unused (and pruned) unless something else reads them; the shift joins the next bias Add."""
+    root, scale, shift = g.affine[lhs.name]
+    w = np.asarray(weights, np.float64)
+    folded = (scale[:, None] * w if w.ndim == 2 else scale * w).astype(weights.dtype)
+    product = g.op("MatMul", root, folded)
+    offset = (shift @ w).astype(weights.dtype)
+    if not np.any(offset):
+        return product
+    out = g.op("Add", product, offset)
+    if np.ndim(offset):
+        g.affine[out] = (Tensor(product, lhs.shape[:-1] + w.shape[1:], weights.dtype), np.ones(offset.shape[-1]),
+                         offset.astype(np.float64))
+    return out
 
 
 @rule("conv_general_dilated")

@@ -88,8 +88,7 @@ def policy_model(policy, params, horizon: int | None = None, attention: str = "f
         jaxpr = _trace(lambda x, r: small.apply(small_params, x, r, horizon), ((plant.n_x,), jnp.float32),
                        ((horizon, plant.n_ref), jnp.float32), attention=attention)
         (actions,) = lower_jaxpr(g, jaxpr.jaxpr, jaxpr.consts, [state, reference])
-    g.op("Identity", actions)
-    g.nodes[-1].output[0] = "actions"
+    _name_output(g, actions)
     float32 = onnx.TensorProto.FLOAT
     graph = helper.make_graph(g.nodes, f"{policy.name}-{plant.name}",
                               [helper.make_tensor_value_info("state", float32, [plant.n_x]),
@@ -103,6 +102,20 @@ def policy_model(policy, params, horizon: int | None = None, attention: str = "f
     helper.set_model_props(model, {key: str(value) for key, value in graph_sizes(policy).items()})
     onnx.checker.check_model(model)
     return model
+
+
+def _name_output(g: Graph, actions) -> None:
+    """Call the tensor ``actions`` "actions": its producer's output is renamed (an Identity node
+    only where it is a graph input or a constant, or something else reads it)."""
+    name = getattr(actions, "name", actions)
+    producers = [node for node in g.nodes if name in node.output]
+    readers = [node for node in g.nodes if name in node.input]
+    if not producers or readers:
+        g.op("Identity", actions)
+        g.nodes[-1].output[0] = "actions"
+        return
+    outputs = producers[0].output
+    outputs[list(outputs).index(name)] = "actions"
 
 
 def sidecar(controller, model_bytes: bytes, horizons, fixed_shape: bool, attention: str, config: dict | None,

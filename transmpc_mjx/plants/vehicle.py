@@ -55,16 +55,19 @@ REFERENCE_FEATURE_SCALE = np.array([10.0, 2.0, 0.5, 2.0, 5.0])
 REFERENCE_FEATURE_OFFSET = np.array([0.0, 0.0, 0.0, 0.0, 1.0])
 
 
+# cos(phi + ROTATION_PHASE) = [[cos phi, -sin phi], [sin phi, cos phi]]: world offsets to ahead/left
+ROTATION_PHASE = np.array([[0.0, np.pi / 2], [-np.pi / 2, 0.0]])
+
+
 def features(x, reference):
     """Policy inputs in the vehicle frame: state [vx, vy, w]; per token the reference position
     ahead/left of the car, the heading error, the speed error and the reference speed, each
-    scaled to order one. Written on column slices rather than one column at a time, so the
-    exported ONNX graph spends half the nodes on it (elementwise, not a matmul: a float32 matmul
-    may run in TF32 on a GPU).
+    scaled to order one. The rotation is one cosine of a (2, 2) phase table and one matmul (in
+    float32 precision, not TF32), so the exported ONNX graph spends few nodes on it; the scalings
+    fold into the embedding's weights there.
     """
-    c, s = jnp.cos(x[2]), jnp.sin(x[2])
-    offset = reference[:, :2] - x[:2]  # (N, 2): dx, dy
-    ahead_left = offset[:, :1] * jnp.stack([c, -s]) + offset[:, 1:] * jnp.stack([s, c])
+    rotation = jnp.cos(x[2] + jnp.asarray(ROTATION_PHASE, x.dtype))
+    ahead_left = jnp.dot(reference[:, :2] - x[:2], rotation, precision=jax.lax.Precision.HIGHEST)
     errors = reference[:, 2:4] - x[2:4]  # heading and speed errors
     tokens = jnp.concatenate([ahead_left, errors, reference[:, 3:4]], axis=1)
     return (x[3:6] / STATE_FEATURE_SCALE - STATE_FEATURE_OFFSET,
