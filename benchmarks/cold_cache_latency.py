@@ -4,7 +4,8 @@ A controller in a robot runs once per control period among other software; back-
 (the warm case every other latency table measures) keep its weights and the runtime's code in
 the core's caches. This times one call at N = N_max (medians of 280 calls) back to back, after
 reading buffers of 0.25-64 MB, after 2 ms of Python work, after a 2 ms sleep, after a jitted
-vehicle step and after a warm-started IPOPT solve of the same problem.
+vehicle step and after a warm-started IPOPT solve of the same problem; with ONNX Runtime, an
+empty session (one Identity node) beside it under the same cases, the runtime's own share.
 
     python benchmarks/cold_cache_latency.py runs/export-d48x2 [--backend onnxruntime]
 """
@@ -40,11 +41,33 @@ def main() -> None:
     cases["after a 2 ms sleep"] = lambda: time.sleep(0.002)
     cases["after a jitted vehicle step"] = lambda: np.asarray(step(s0, u))
     cases["after an IPOPT solve"] = lambda: mpc(state, reference)
-    print(f"{controller.name}, N = {n}, median µs per call")
+    runtime_alone = empty_session() if args.backend == "onnxruntime" else None
+    print(f"{controller.name}, N = {n}, median µs per call"
+          + ("; beside it an empty ONNX Runtime session (one Identity node): the runtime's own share" if runtime_alone else ""))
     for name, between in cases.items():
         calls = 120 if "IPOPT" in name else 300
         times = [timed_call(controller, state, reference, between)[1] for _ in range(calls)]
-        print(f"  {name:30s} {stats(times[20:])['wall'] * 1e6:7.1f}")
+        row = f"  {name:30s} {stats(times[20:])['wall'] * 1e6:7.1f}"
+        if runtime_alone is not None:
+            empty = [timed_call(runtime_alone, state, None, between)[1] for _ in range(calls)]
+            row += f"   empty session {stats(empty[20:])['wall'] * 1e6:7.1f}"
+        print(row)
+
+
+def empty_session():
+    """A callable like a controller that runs a one-node ONNX Runtime session on the state."""
+    import onnx
+    import onnxruntime as ort
+    from onnx import helper
+
+    from transmpc_mjx.deploy.onnx_export import IR_VERSION
+    from transmpc_mjx.deploy.transmpc_onnx import session_options
+
+    vector = [helper.make_tensor_value_info(name, onnx.TensorProto.FLOAT, [6]) for name in ("state", "out")]
+    graph = helper.make_graph([helper.make_node("Identity", ["state"], ["out"])], "empty", vector[:1], vector[1:])
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 20)], ir_version=IR_VERSION)
+    session = ort.InferenceSession(model.SerializeToString(), session_options(1), providers=["CPUExecutionProvider"])
+    return lambda state, reference: session.run(["out"], {"state": np.asarray(state, np.float32)})
 
 
 if __name__ == "__main__":
