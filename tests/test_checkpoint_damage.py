@@ -53,7 +53,7 @@ def test_edited_sizes_name_the_parameter_and_both_shapes(tiny_run, tmp_path):
     edit_sizes(run)  # d_ff 16 -> 32
     with pytest.raises(ValueError) as error:
         load_controller(run)
-    assert "['kernel'] is float32[16, 16] in policy/ but float32[16, 32] for config.json" in str(error.value)
+    assert "['kernel'] is float32[16, 16] in policy/ but float32[16, 32] in the architecture" in str(error.value)
 
 
 @pytest.mark.parametrize("umask, mode", [(0o022, 0o644), (0o027, 0o640), (0o002, 0o664)])

@@ -99,8 +99,12 @@ def test_a_run_can_start_from_a_trained_policy_and_resume_without_it(tiny_run, t
 def test_init_from_refuses_another_architecture_or_a_folder_without_a_run(tiny_run, tiny_config):
     config = tiny_config.replace(init_from=str(tiny_run[0]))
     wider = config.replace(model={**config.model, "d_embed": 2 * config.model["d_embed"]})
-    with pytest.raises(ValueError, match="init_from=.*same policy and architecture; the source has model"):
+    with pytest.raises(ValueError, match="init_from=.*same architecture; the source has model .*parameters differ: .*float32\\[16\\] in policy/ but float32\\[32\\]"):
         train(wider, stop_after=0)
+    with pytest.raises(ValueError, match="init_from=.*same policy and N_max; the source has n_max"):
+        train(config.replace(n_max=config.n_max + 1), stop_after=0)
+    # what leaves the parameters alone may differ: the compute dtype
+    train(config.replace(model={**config.model, "dtype": "bfloat16"}), stop_after=0)
     with pytest.raises(ValueError, match="init_from='no/such/run': no/such/run is not a TransMPC run folder"):
         train(config.replace(init_from="no/such/run"), stop_after=0)
 

@@ -89,7 +89,7 @@ def load_policy_params(run_dir: Path, template):
         raise ValueError(f"{path} is damaged: {reason[:600]}") from None
     mismatches = _mismatches(params, template)
     if mismatches:
-        raise ValueError(f"{path} does not match {Path(run_dir) / CONFIG_FILE} (was one of them edited?): "
+        raise ParameterMismatch(mismatches, f"{path} does not match {Path(run_dir) / CONFIG_FILE} (was one of them edited?): "
                          + "; ".join(mismatches[:5]) + (f"; and {len(mismatches) - 5} more" if len(mismatches) > 5 else ""))
     return params
 
@@ -105,6 +105,14 @@ def _check_json(path: Path) -> None:
         raise ValueError(f"{path} is damaged: {state}") from None
 
 
+class ParameterMismatch(ValueError):
+    """Saved parameters that do not fit an architecture; ``lines`` names each difference."""
+
+    def __init__(self, lines: list[str], message: str):
+        super().__init__(message)
+        self.lines = lines
+
+
 def _mismatches(params, template) -> list[str]:
     """Differences between saved parameters and the architecture's, one line each."""
     flat = lambda tree: {jax.tree_util.keystr(k): v for k, v in jax.tree_util.tree_flatten_with_path(tree)[0]}
@@ -114,5 +122,5 @@ def _mismatches(params, template) -> list[str]:
     for key in sorted(saved.keys() & expected.keys()):
         a, b = saved[key], expected[key]
         if tuple(a.shape) != tuple(b.shape) or a.dtype != b.dtype:
-            lines.append(f"{key} is {a.dtype}{list(a.shape)} in policy/ but {b.dtype}{list(b.shape)} for config.json")
+            lines.append(f"{key} is {a.dtype}{list(a.shape)} in policy/ but {b.dtype}{list(b.shape)} in the architecture")
     return lines

@@ -45,7 +45,8 @@ class TrainConfig:
         unrolls fully: fewer, fused GPU kernels; same values up to float rounding).
       devices: accelerators the environments and minibatch are sharded over (0: all visible);
         changes results only by floating-point reduction order.
-      init_from: a run folder whose trained policy (same policy and architecture) is the starting
+      init_from: a run folder whose trained policy (same policy, N_max and parameter shapes; the
+        compute dtype may differ) is the starting
         point instead of a random initialisation ("": random), to fine-tune it, e.g. through
         another model or with another objective.
       task: options of the plant's training task (``plants.get_plant(..., task_options)``); for

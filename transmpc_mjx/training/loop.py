@@ -28,7 +28,7 @@ from transmpc_mjx.cost import rollout_cost
 from transmpc_mjx.plants import Plant
 from transmpc_mjx.policies import Policy
 from transmpc_mjx.training.buffer import ReplayBuffer
-from transmpc_mjx.training.checkpoint import load_policy_params, policy_digest
+from transmpc_mjx.training.checkpoint import ParameterMismatch, load_policy_params, policy_digest
 from transmpc_mjx.training.config import TrainConfig
 from transmpc_mjx.training.run_folder import load_config
 from transmpc_mjx.training.validation import closed_loop_costs, make_validation_set, validation_metrics
@@ -69,15 +69,20 @@ def update_average(average, params, step, decay: float):
 def initial_policy(config: TrainConfig, template):
     """The trained policy of run folder ``config.init_from`` as a run's starting parameters, and a
     record of it (the folder and the SHA-256 of its policy files). The source must have the same
-    policy, N_max and architecture; the plant may differ (its model, e.g. analytic -> MJX)."""
+    policy, N_max and parameter shapes; the plant may differ (its model, e.g. analytic -> MJX), and
+    so may what leaves the parameters alone (the compute dtype, defaults spelled out or not)."""
     source = Path(config.init_from)
     try:
         saved = load_config(source)
         differences = [f"{name} {getattr(saved, name)!r} (this run: {getattr(config, name)!r})"
-                       for name in ("policy", "n_max", "model") if getattr(saved, name) != getattr(config, name)]
+                       for name in ("policy", "n_max") if getattr(saved, name) != getattr(config, name)]
         if differences:
-            raise ValueError("fine-tuning needs the same policy and architecture; the source has " + "; ".join(differences))
-        params = load_policy_params(source, template)
+            raise ValueError("fine-tuning needs the same policy and N_max; the source has " + "; ".join(differences))
+        try:
+            params = load_policy_params(source, template)
+        except ParameterMismatch as mismatch:
+            raise ValueError(f"fine-tuning needs the same architecture; the source has model {saved.model!r} "
+                             f"(this run: {config.model!r}), whose parameters differ: " + "; ".join(mismatch.lines[:3])) from None
     except ValueError as error:
         raise ValueError(f"init_from={config.init_from!r}: {error}") from None
     return jax.tree.map(jnp.asarray, params), {"init_from": str(source.resolve()), "policy_sha256": policy_digest(source)}
