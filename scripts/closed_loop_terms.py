@@ -1,0 +1,65 @@
+"""The vehicle's closed-loop cost J split by term, and the signed lag along the path.
+
+Where a controller's J differs from another's, this says which term carries the difference
+(position along / across the path, heading, speed, vy, yaw rate, each input) and whether the car
+trails or leads its reference. Same runs as ``python -m eval closed-loop`` (170 steps from the
+reference start); each term is summed as J is, so the terms of a row add up to its J.
+
+    python scripts/closed_loop_terms.py RUN [RUN ...] [--ipopt] --plant vehicle:contact --paths sine dlc --horizons 10 20
+"""
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from transmpc_mjx import load_controller
+from transmpc_mjx.evaluation.closed_loop_study import run_closed_loop
+from transmpc_mjx.mpc import IpoptMPC
+from transmpc_mjx.plants import resolve
+from transmpc_mjx.plants import vehicle
+
+TERMS = ("px", "py", "phi", "vx", "vy", "w", "ax", "delta")
+
+
+def term_sums(trajectory) -> dict:
+    """Each weighted term of the vehicle's stage cost summed over the run, and the mean lag [m]."""
+    xs, us, refs = trajectory.states[1:], trajectory.actions, trajectory.reference[1:]
+    tracking = [w * (xs[:, i] - refs[:, i]) ** 2 for i, w in enumerate(vehicle.STATE_WEIGHTS)]
+    rest = [vehicle.VY_WEIGHT * xs[:, 4] ** 2, vehicle.W_WEIGHT * xs[:, 5] ** 2,
+            *(w * us[:, j] ** 2 for j, w in enumerate(vehicle.U_WEIGHTS))]
+    heading = refs[:, 2]
+    along = (xs[:, 0] - refs[:, 0]) * np.cos(heading) + (xs[:, 1] - refs[:, 1]) * np.sin(heading)
+    return {**{t: float(v.sum()) for t, v in zip(TERMS, tracking + rest)}, "lag": float(-along.mean())}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", nargs="+")
+    parser.add_argument("--ipopt", action="store_true")
+    parser.add_argument("--plant", default="vehicle")
+    parser.add_argument("--paths", nargs="+", default=["sine", "dlc"])
+    parser.add_argument("--horizons", nargs="+", type=int, default=[10, 20])
+    args = parser.parse_args()
+    plant = resolve(args.plant)
+    if plant.name != "vehicle":
+        raise SystemExit(f"{args.plant}: the split knows the vehicle's cost terms only")
+    controllers = {c.name: c for c in map(load_controller, args.runs)}
+    if args.ipopt:
+        controllers["ipopt"] = IpoptMPC(resolve("vehicle"), max(args.horizons))
+    host_step = plant.step if plant.dynamics_kind == "contact" else None  # a contact twin steps outside JAX
+    metrics, trajectories = run_closed_loop(plant, controllers, args.paths, args.horizons, step_fn=host_step,
+                                            progress=False)
+    print("| controller | path | N | J | " + " | ".join(TERMS) + " | mean lag [m] |")
+    print("|" + " --- |" * (len(TERMS) + 5))
+    for name, by_path in trajectories.items():
+        for path, by_n in by_path.items():
+            for n, trajectory in sorted(by_n.items()):
+                terms = term_sums(trajectory)
+                scale = metrics[name][path][n]["J"] / sum(terms[t] for t in TERMS)  # J's own normalisation
+                cells = " | ".join(f"{terms[t] * scale:.4f}" for t in TERMS)
+                print(f"| {name} | {path} | {n} | {metrics[name][path][n]['J']:.4f} | {cells} | {terms['lag']:+.4f} |")
+
+
+if __name__ == "__main__":
+    main()
