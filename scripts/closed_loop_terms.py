@@ -3,7 +3,8 @@
 Where a controller's J differs from another's, this says which term carries the difference
 (position along / across the path, heading, speed, vy, yaw rate, each input) and whether the car
 trails or leads its reference. Same runs as ``python -m eval closed-loop`` (170 steps from the
-reference start); each term is summed as J is, so the terms of a row add up to its J.
+reference start); each term is summed as J is, and a row whose terms do not add up to its J stops
+the script (the split would no longer be the plant's cost).
 
     python scripts/closed_loop_terms.py RUN [RUN ...] [--ipopt] --plant vehicle:contact --paths sine dlc --horizons 10 20
 """
@@ -55,9 +56,10 @@ def main() -> None:
     for name, by_path in trajectories.items():
         for path, by_n in by_path.items():
             for n, trajectory in sorted(by_n.items()):
-                terms = term_sums(trajectory)
-                scale = metrics[name][path][n]["J"] / sum(terms[t] for t in TERMS)  # J's own normalisation
-                cells = " | ".join(f"{terms[t] * scale:.4f}" for t in TERMS)
+                terms, total = term_sums(trajectory), metrics[name][path][n]["J"]
+                if abs(sum(terms[t] for t in TERMS) - total) > 1e-6 * max(1.0, total):
+                    raise SystemExit(f"{name} {path} N={n}: the terms do not add up to J: the vehicle's cost changed")
+                cells = " | ".join(f"{terms[t]:.4f}" for t in TERMS)
                 print(f"| {name} | {path} | {n} | {metrics[name][path][n]['J']:.4f} | {cells} | {terms['lag']:+.4f} |")
 
 
