@@ -93,15 +93,15 @@ def test_fixed_shape_graph_spends_no_node_on_constants(exported):
     assert nodes[-1].output[0] == "actions"
 
 
-def lowered(fn, *shapes):
-    """``fn`` traced at float32 ``shapes`` and lowered: (the ONNX op types, a session)."""
-    jaxpr = jax.make_jaxpr(fn)(*(jax.ShapeDtypeStruct(s, np.float32) for s in shapes))
+def lowered(fn, *shapes, dtype=np.float32):
+    """``fn`` traced at ``shapes`` of ``dtype`` and lowered: (the ONNX op types, a session)."""
+    jaxpr = jax.make_jaxpr(fn)(*(jax.ShapeDtypeStruct(s, dtype) for s in shapes))
     g = Graph()
-    inputs = [Tensor(f"x{i}", s, np.dtype(np.float32)) for i, s in enumerate(shapes)]
+    inputs = [Tensor(f"x{i}", s, np.dtype(dtype)) for i, s in enumerate(shapes)]
     (out,) = lower_jaxpr(g, jaxpr.jaxpr, jaxpr.consts, inputs)
-    graph = helper.make_graph(g.nodes, "f", [helper.make_tensor_value_info(t.name, onnx.TensorProto.FLOAT, t.shape)
-                                              for t in inputs],
-                              [helper.make_tensor_value_info(out.name, onnx.TensorProto.FLOAT, None)], initializer=g.initializers)
+    kind = helper.np_dtype_to_tensor_dtype(np.dtype(dtype))
+    graph = helper.make_graph(g.nodes, "f", [helper.make_tensor_value_info(t.name, kind, t.shape) for t in inputs],
+                              [helper.make_tensor_value_info(out.name, kind, None)], initializer=g.initializers)
     prune(graph)
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 20)], ir_version=IR_VERSION)
     return [n.op_type for n in graph.node], ort.InferenceSession(model.SerializeToString(), providers=["CPUExecutionProvider"])
@@ -124,6 +124,20 @@ def test_affine_feature_chains_fold_into_the_next_matmul():
     ops, session = lowered(shared, (5, 3))
     assert ops.count("MatMul") == 1 and "Div" in ops
     np.testing.assert_allclose(session.run(None, {"x0": x})[0], shared(x.astype(np.float64)), rtol=1e-5, atol=1e-5)
+
+
+def test_chains_that_folding_would_change_keep_their_nodes():
+    """Integer division rounds, and a large shift moved past the MatMul would cancel in float32:
+    neither folds, and both equal JAX."""
+    v = np.arange(-4, 6, dtype=np.int32)
+    ops, session = lowered(lambda a: jax.lax.div(a, 2) * 2, (10,), dtype=np.int32)
+    np.testing.assert_array_equal(session.run(None, {"x0": v})[0], np.asarray(jax.lax.div(v, 2) * 2))
+    rng = np.random.default_rng(1)
+    nominal, w = np.full(3, 1e3), rng.normal(size=(3, 4))
+    x = (1e3 + rng.normal(size=(5, 3))).astype(np.float32)
+    ops, session = lowered(lambda a: (a - nominal) @ w, (5, 3))
+    assert "Sub" in ops
+    np.testing.assert_allclose(session.run(None, {"x0": x})[0], (x.astype(np.float64) - nominal) @ w, atol=1e-4)
 
 
 @pytest.mark.parametrize("name, sizes, attention", [

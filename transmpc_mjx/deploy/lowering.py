@@ -172,7 +172,7 @@ def _affine_chain(g, x: Tensor, constant, op: str, tensor_side: int):
     """``x op constant`` as ``root * scale + shift`` (per last-axis feature), or None when ``op``
     with this constant is not such a map. A MatMul that consumes it folds the chain into its
     weights (:func:`_fold_affine`): feature scalings before an embedding then cost no node."""
-    if not x.shape:
+    if not x.shape or not np.issubdtype(x.dtype, np.floating):  # integer division rounds: not affine
         return None
     width = x.shape[-1]
     if constant.ndim > len(x.shape) or any(d != 1 for d in constant.shape[:-1]) \
@@ -383,7 +383,8 @@ def _dot_general(g, eqn, a):
     if (not lhs_batch and tuple(lhs_contract) == (lhs_rank - 1,) and tuple(rhs_contract) == (0,)
             and rhs_rank <= 2):
         return _fold_affine(g, lhs, rhs) if isinstance(lhs, Tensor) and lhs.name in g.affine \
-            and not isinstance(rhs, Tensor) else g.op("MatMul", lhs, rhs)
+            and not isinstance(rhs, Tensor) and np.max(np.abs(g.affine[lhs.name][2])) <= FOLDED_SHIFT_LIMIT \
+            else g.op("MatMul", lhs, rhs)
     letters = iter("abcdefghijklmnopqrstuvwxyz")
     lhs_idx, rhs_idx = [next(letters) for _ in range(lhs_rank)], [None] * rhs_rank
     for l_dim, r_dim in zip([*lhs_contract, *lhs_batch], [*rhs_contract, *rhs_batch]):
@@ -393,6 +394,12 @@ def _dot_general(g, eqn, a):
     out = ([lhs_idx[d] for d in lhs_batch] + free(lhs_idx, {*lhs_contract, *lhs_batch})
            + free(rhs_idx, {*rhs_contract, *rhs_batch}))
     return g.op("Einsum", lhs, rhs, equation=f"{''.join(lhs_idx)},{''.join(rhs_idx)}->{''.join(out)}")
+
+
+# Folding moves a chain's shift past the MatMul: root W' + shift W instead of (root * s + shift) W.
+# The two terms cancel where the feature is small, so a large shift (a nominal value subtracted
+# from a large input) would cost float32 precision: such chains keep their nodes.
+FOLDED_SHIFT_LIMIT = 10.0
 
 
 def _fold_affine(g, lhs: Tensor, weights) -> str:

@@ -107,9 +107,9 @@ def policy_model(policy, params, horizon: int | None = None, attention: str = "f
 def _name_output(g: Graph, actions) -> None:
     """Call the tensor ``actions`` "actions": its producer's output is renamed (an Identity node
     only where it is a graph input or a constant, or something else reads it)."""
-    name = getattr(actions, "name", actions)
-    producers = [node for node in g.nodes if name in node.output]
-    readers = [node for node in g.nodes if name in node.input]
+    name = actions.name if isinstance(actions, Tensor) else actions if isinstance(actions, str) else None
+    producers = [node for node in g.nodes if name in node.output] if name else []
+    readers = [node for node in g.nodes if name in node.input] if name else []
     if not producers or readers:
         g.op("Identity", actions)
         g.nodes[-1].output[0] = "actions"

@@ -64,7 +64,8 @@ def features(x, reference):
     ahead/left of the car, the heading error, the speed error and the reference speed, each
     scaled to order one. The rotation is one cosine of a (2, 2) phase table and one matmul (in
     float32 precision, not TF32), so the exported ONNX graph spends few nodes on it; the scalings
-    fold into the embedding's weights there.
+    fold into the embedding's weights there. Rounding phi +- pi/2 costs at most half an ulp of
+    phi in the sine terms (3e-6 at |phi| = 100 rad): below the heading's own float32 resolution.
     """
     rotation = jnp.cos(x[2] + jnp.asarray(ROTATION_PHASE, x.dtype))
     ahead_left = jnp.dot(reference[:, :2] - x[:2], rotation, precision=jax.lax.Precision.HIGHEST)
