@@ -14,10 +14,9 @@ import argparse
 
 import numpy as np
 
-from transmpc_mjx import load_controller
+from transmpc_mjx.cli.eval import host_step, load_learned, resolve_plant
 from transmpc_mjx.evaluation.closed_loop_study import run_closed_loop
-from transmpc_mjx.mpc import IpoptMPC
-from transmpc_mjx.plants import resolve
+from transmpc_mjx.mpc import ipopt_for
 from transmpc_mjx.plants import vehicle
 
 TERMS = ("px", "py", "phi", "vx", "vy", "w", "ax", "delta")
@@ -42,14 +41,13 @@ def main() -> None:
     parser.add_argument("--paths", nargs="+", default=["sine", "dlc"])
     parser.add_argument("--horizons", nargs="+", type=int, default=[10, 20])
     args = parser.parse_args()
-    plant = resolve(args.plant)
+    controllers = load_learned(args.runs)
+    plant, planner = resolve_plant(args.plant, controllers, contact_ok=True)  # as eval closed-loop does
     if plant.name != "vehicle":
         raise SystemExit(f"{args.plant}: the split knows the vehicle's cost terms only")
-    controllers = {c.name: c for c in map(load_controller, args.runs)}
     if args.ipopt:
-        controllers["ipopt"] = IpoptMPC(resolve("vehicle"), max(args.horizons))
-    host_step = plant.step if plant.dynamics_kind == "contact" else None  # a contact twin steps outside JAX
-    metrics, trajectories = run_closed_loop(plant, controllers, args.paths, args.horizons, step_fn=host_step,
+        controllers["ipopt"] = ipopt_for(planner, max(args.horizons))
+    metrics, trajectories = run_closed_loop(plant, controllers, args.paths, args.horizons, step_fn=host_step(plant),
                                             progress=False)
     print("| controller | path | N | J | " + " | ".join(TERMS) + " | mean lag [m] |")
     print("|" + " --- |" * (len(TERMS) + 5))

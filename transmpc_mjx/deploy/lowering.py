@@ -148,10 +148,10 @@ IDENTITY_OPERAND = {"Add": (0.0, (0, 1)), "Sub": (0.0, (1,)), "Mul": (1.0, (0, 1
 
 def _binary(g, eqn, a, op):
     out = eqn.outvars[0].aval
-    tensor_side = next((i for i, v in enumerate(a) if isinstance(v, Tensor)), None)
-    if len([v for v in a if isinstance(v, Tensor)]) != 1 or tuple(a[tensor_side].shape) != tuple(out.shape) \
-            or a[tensor_side].dtype != out.dtype:
-        return g.op(op, *a)
+    sides = [i for i, v in enumerate(a) if isinstance(v, Tensor)]
+    if len(sides) != 1 or tuple(a[sides[0]].shape) != tuple(out.shape) or a[sides[0]].dtype != out.dtype:
+        return g.op(op, *a)  # two tensors, or the constant widens or casts the tensor
+    tensor_side = sides[0]
     x, constant = a[tensor_side], np.asarray(a[1 - tensor_side])
     neutral, sides = IDENTITY_OPERAND.get(op, (None, ()))
     if 1 - tensor_side in sides and np.all(constant == neutral):
@@ -382,9 +382,10 @@ def _dot_general(g, eqn, a):
     lhs_rank, rhs_rank = len(lhs.shape), len(rhs.shape)
     if (not lhs_batch and tuple(lhs_contract) == (lhs_rank - 1,) and tuple(rhs_contract) == (0,)
             and rhs_rank <= 2):
-        return _fold_affine(g, lhs, rhs) if isinstance(lhs, Tensor) and lhs.name in g.affine \
-            and not isinstance(rhs, Tensor) and np.max(np.abs(g.affine[lhs.name][2])) <= FOLDED_SHIFT_LIMIT \
-            else g.op("MatMul", lhs, rhs)
+        chain = g.affine.get(lhs.name) if isinstance(lhs, Tensor) and not isinstance(rhs, Tensor) else None
+        if chain is not None and np.max(np.abs(chain[2])) <= FOLDED_SHIFT_LIMIT:
+            return _fold_affine(g, chain, lhs.shape, rhs)
+        return g.op("MatMul", lhs, rhs)
     letters = iter("abcdefghijklmnopqrstuvwxyz")
     lhs_idx, rhs_idx = [next(letters) for _ in range(lhs_rank)], [None] * rhs_rank
     for l_dim, r_dim in zip([*lhs_contract, *lhs_batch], [*rhs_contract, *rhs_batch]):
@@ -402,10 +403,10 @@ def _dot_general(g, eqn, a):
 FOLDED_SHIFT_LIMIT = 10.0
 
 
-def _fold_affine(g, lhs: Tensor, weights) -> str:
+def _fold_affine(g, chain, lhs_shape, weights) -> str:
     """``(root * scale + shift) @ W`` as ``root @ (scale W) + shift W``: the chain's nodes are left
     unused (and pruned) unless something else reads them; the shift joins the next bias Add."""
-    root, scale, shift = g.affine[lhs.name]
+    root, scale, shift = chain
     w = np.asarray(weights, np.float64)
     folded = (scale[:, None] * w if w.ndim == 2 else scale * w).astype(weights.dtype)
     product = g.op("MatMul", root, folded)
@@ -414,7 +415,7 @@ def _fold_affine(g, lhs: Tensor, weights) -> str:
         return product
     out = g.op("Add", product, offset)
     if np.ndim(offset):
-        g.affine[out] = (Tensor(product, lhs.shape[:-1] + w.shape[1:], weights.dtype), np.ones(offset.shape[-1]),
+        g.affine[out] = (Tensor(product, lhs_shape[:-1] + w.shape[1:], weights.dtype), np.ones(offset.shape[-1]),
                          offset.astype(np.float64))
     return out
 
