@@ -13,6 +13,7 @@
 #                   forward), compiled side by side and timed in turn, with a profile of one call each;
 #                   about 120 s, mostly compile
 #   mjx_step_wide   the same at batch 8192 (does the step fill the card at 2048?)
+#   mjx_step_cmdbuf the remat step with XLA command buffers around while loops too (CUDA graphs)
 #   mjx_physics mjx_physics_wide   the physics gradient alone (no policy) at batch 2048 and 8192
 # The mjx_* benchmarks need no checkpoint; with PARALLEL=1 they compile side by side and time in turn.
 # Benchmarks run in that order. The first four always run (about 250 s on an H100 with the wheel
@@ -105,6 +106,10 @@ bench mjx_step 120 named python3 benchmarks/mjx_step.py $Q --preset $PRESET --va
   $MJX_STEP --profile /tmp/profile_mjx_step --out "$OUT/mjx_step.json" $LOCK
 bench mjx_step_wide 120 named python3 benchmarks/mjx_step.py $Q --preset $PRESET --variants remat forward \
   $MJX_STEP --set batch_size=8192 --out "$OUT/mjx_step_wide.json" $LOCK
+# the remat step with XLA's command buffers (CUDA graphs) also around while loops: the sub-step scan
+# launches many small kernels per iteration, which a graph replays without a launch each
+bench mjx_step_cmdbuf 120 named env XLA_FLAGS="--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,CONDITIONAL,WHILE" \
+  python3 benchmarks/mjx_step.py $Q --preset $PRESET --variants remat $MJX_STEP --out "$OUT/mjx_step_cmdbuf.json" $LOCK
 bench mjx_physics 60 named python3 benchmarks/mjx_step.py $Q --preset $PRESET --variants remat forward --physics \
   $MJX_STEP --out "$OUT/mjx_physics.json" $LOCK
 bench mjx_physics_wide 60 named python3 benchmarks/mjx_step.py $Q --preset $PRESET --variants remat forward --physics \
