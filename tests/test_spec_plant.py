@@ -258,17 +258,19 @@ def test_rover_obstacle_scenarios_in_its_own_world(plants):
         assert l_c == pytest.approx(clearances(x[None, :2], sc.obstacles, geometry)[0], abs=1e-5)
 
 
-@pytest.mark.parametrize("name", ["rover", "arm"])
-def test_train_cli_on_a_file_robot_lowers_the_cost(tmp_path, name):
-    """``python -m train --plant mjcf/examples/<robot>.toml --dynamics mjx`` on the tiny preset
+def test_train_cli_on_a_file_robot_lowers_the_cost(tmp_path):
+    """``python -m train --plant mjcf/examples/rover.toml --dynamics mjx`` on the tiny preset
     (one chunk): the fixed evaluation cost falls, the closed-loop cost on the validation paths
     falls to less than half, and the run folder loads as a controller whose actions lie in the
     input box. (The rover's short-horizon evaluation cost is mostly the reset offsets no 8-step
-    plan can remove, so the closed loop is the clearer measure of what it learnt.)"""
+    plan can remove, so the closed loop is the clearer measure of what it learnt.) The rover
+    stands for the file robots here (the slowest compile of the suite is this MJX training):
+    the arm's fixed base and site-tracked paths are checked against MuJoCo above and train
+    through the same code, and test_evaluation trains the cart-pole spec by name."""
     from transmpc_mjx.cli.train import main
 
     out = tmp_path / "run"
-    assert main(["--plant", str(EXAMPLES / f"{name}.toml"), "--dynamics", "mjx", "--preset", "tiny", "--steps", "100",
+    assert main(["--plant", str(EXAMPLES / "rover.toml"), "--dynamics", "mjx", "--preset", "tiny", "--steps", "100",
                  "--out", str(out), "--no-summary"]) == 0
     log = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
     assert log[-1]["eval_cost_per_step"] < log[0]["eval_cost_per_step"]

@@ -52,6 +52,8 @@ def test_a_run_killed_before_its_first_checkpoint_resumes_from_the_start(tmp_pat
     assert "transmpc: " in done.stdout and "TransMPC's" not in done.stdout  # not compared with itself
     assert "sine" in done.stdout and "dlc" in done.stdout and "mean |dy|" in done.stdout
     assert f"checkpoint: {out}" in done.stdout
+    best = json.loads((out / "best" / "best.json").read_text())
+    assert f"best on the validation paths: iteration {best['step']} " in done.stdout and best["step"] in (0, 100, 200)
     log = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
     assert [r["step"] for r in log] == [0, 100, 200] and log[0]["eval_cost_per_step"] != 9.9  # the stale line is gone
     assert log[1]["compile_seconds"] > 0 and "compile_seconds" not in log[2]

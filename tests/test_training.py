@@ -71,6 +71,8 @@ def test_resume_matches_an_uninterrupted_run(tiny_run, tiny_config, tmp_path):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-6, atol=1e-7)
     steps = [json.loads(line)["step"] for line in (run_dir / "log.jsonl").read_text().splitlines()]
     assert steps == sorted(set(steps))
+    chosen = [json.loads((folder / "best" / "best.json").read_text()) for folder in (run_dir, tiny_run[0])]
+    assert chosen[0]["step"] == chosen[1]["step"] and chosen[0]["val_score"] == pytest.approx(chosen[1]["val_score"])
 
 
 def test_existing_run_is_not_overwritten_and_resume_needs_same_config(tiny_run, tiny_config):
@@ -160,6 +162,37 @@ def test_training_logs_the_closed_loop_cost_on_the_validation_paths(tiny_run):
     trajectory = simulate_policy(plant, result.policy, result.params, plant.reference_from_path(path, n_rows), 5)
     np.testing.assert_allclose(log[-1]["val_J/lane-change/N5"], tracking_metrics(plant, trajectory, path.curve)["J"],
                                rtol=1e-4)
+
+
+def test_the_run_keeps_the_policy_with_the_best_validation_score(tiny_run):
+    """``best/`` is a run folder holding the policy of the logged iteration with the lowest
+    ``val_score``: driving it reproduces the J logged at that iteration."""
+    from transmpc_mjx.closed_loop import N_STEPS, simulate_policy, tracking_metrics
+    from transmpc_mjx.references import resolve_path
+
+    run_dir, result = tiny_run
+    log = [json.loads(line) for line in (run_dir / "log.jsonl").read_text().splitlines()]
+    scores = [record["val_score"] for record in log]
+    # the tiny preset (N_max 8) validates N = 5 only, so the score falls back to every run
+    np.testing.assert_allclose(scores, [record["val_ratio_max"] for record in log], rtol=1e-6)
+    chosen = json.loads((run_dir / "best" / "best.json").read_text())
+    first_best = int(np.argmin(scores))
+    assert chosen["step"] == log[first_best]["step"] and chosen["val_score"] == scores[first_best]
+    controller = load_controller(run_dir / "best")
+    plant, n_rows = result.policy.plant, N_STEPS + result.config.n_max + 1
+    path = resolve_path("lane-change", n_rows, plant.dt)
+    trajectory = simulate_policy(plant, result.policy, controller.params, plant.reference_from_path(path, n_rows), 5)
+    np.testing.assert_allclose(tracking_metrics(plant, trajectory, path.curve)["J"],
+                               log[first_best]["val_J/lane-change/N5"], rtol=1e-4)
+
+
+def test_the_validation_score_leaves_short_horizons_out():
+    from transmpc_mjx.training.validation import ValidationSet, validation_metrics
+
+    validation = ValidationSet(labels=("a/N5", "a/N10", "a/N20"), starts=np.zeros((3, 1)), tables=np.zeros((3, 1, 1)),
+                               horizons=np.array([5, 10, 20]), ipopt_cost=np.array([1.0, 2.0, 4.0]))
+    metrics = validation_metrics(jnp.array([2.0, 2.2, 4.8]), validation)
+    np.testing.assert_allclose([metrics["val_ratio_max"], metrics["val_score"]], [2.0, 1.2])
 
 
 def test_task_options_shape_the_training_task():

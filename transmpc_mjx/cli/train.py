@@ -146,6 +146,11 @@ def report(result, out: Path, summary: bool) -> None:
         for line in closed_loop_summary(result.policy, result.params):
             print(line)
     print(f"checkpoint: {out}  (load with transmpc_mjx.load_controller({str(out)!r}))")
+    chosen = out / run_folder.BEST_DIR / run_folder.BEST_FILE
+    if chosen.is_file():
+        best = json.loads(chosen.read_text())
+        print(f"best on the validation paths: iteration {best['step']} (val_score {best['val_score']:.3f}): "
+              f"{chosen.parent}")
 
 
 def main(argv=None, prog: str = "transmpc-train") -> int:

@@ -3,7 +3,8 @@
 ``train_state/<step>`` holds the full TrainState (parameters, optimiser, environments, buffer,
 RNG, step), written by orbax's CheckpointManager, which finalises each step atomically (a
 temporary folder renamed when complete), so a killed run never leaves a half-written checkpoint
-behind. ``policy/`` holds the parameters only; reading it checks every file it needs and every
+behind. ``policy/`` holds the final parameters only, ``best/`` the policy the validation score
+chose (a run folder of its own); reading it checks every file it needs and every
 parameter's shape, so a damaged or mismatched folder is an error that names the file. The rest
 of the run folder (config, log) is :mod:`transmpc_mjx.training.run_folder`.
 """
@@ -18,7 +19,8 @@ from pathlib import Path
 import jax
 import orbax.checkpoint as ocp
 
-from transmpc_mjx.training.run_folder import CONFIG_FILE, POLICY_DIR, STATE_DIR, load_config  # noqa: F401 (read here too)
+from transmpc_mjx.training.run_folder import (BEST_DIR, BEST_FILE, CONFIG_FILE, POLICY_DIR, STATE_DIR,  # noqa: F401
+                                              load_config)
 
 # orbax's metadata files, JSON; array data lives in OCDBT files (manifest.ocdbt, d/).
 POLICY_METADATA = ("_METADATA", "_sharding")
@@ -45,14 +47,33 @@ def restore_train_state(manager: ocp.CheckpointManager, template):
 
 def save_policy(run_dir: Path, params) -> None:
     """Write the parameters to ``run_dir/policy`` atomically (temporary folder, then rename)."""
-    run_dir = Path(run_dir).absolute()
-    target = run_dir / POLICY_DIR
-    staging = run_dir / f".{POLICY_DIR}.tmp"
-    shutil.rmtree(staging, ignore_errors=True)
+    _replace_folder(Path(run_dir).absolute() / POLICY_DIR, lambda staging: _write_params(staging, params))
+
+
+def save_best(run_dir: Path, params, config_text: str, choice: dict) -> None:
+    """Write ``run_dir/best``, a run folder of its own (``config.json``, ``policy/`` and
+    ``best.json`` saying which iteration it is and why), atomically as one folder: it is what
+    ``load_controller(run_dir / "best")`` reads."""
+    def write(staging: Path) -> None:
+        staging.mkdir(parents=True)
+        _write_params(staging / POLICY_DIR, params)
+        (staging / CONFIG_FILE).write_text(config_text)
+        (staging / BEST_FILE).write_text(json.dumps(choice, indent=2) + "\n")
+    _replace_folder(Path(run_dir).absolute() / BEST_DIR, write)
+
+
+def _write_params(folder: Path, params) -> None:
     checkpointer = ocp.StandardCheckpointer()
-    checkpointer.save(staging, params)
+    checkpointer.save(folder, params)
     checkpointer.wait_until_finished()
-    old = run_dir / f".{POLICY_DIR}.old"
+
+
+def _replace_folder(target: Path, write) -> None:
+    """``write(staging)`` into a temporary sibling of ``target``, then swap it in by renames, so
+    a killed run leaves either the old folder or the new one, never half of one."""
+    staging, old = target.with_name(f".{target.name}.tmp"), target.with_name(f".{target.name}.old")
+    shutil.rmtree(staging, ignore_errors=True)
+    write(staging)
     shutil.rmtree(old, ignore_errors=True)
     if target.exists():
         os.replace(target, old)

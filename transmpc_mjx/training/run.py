@@ -16,6 +16,7 @@ from transmpc_mjx.policies import Policy, count_parameters, make_policy
 from transmpc_mjx.training import checkpoint, run_folder
 from transmpc_mjx.training.config import TrainConfig
 from transmpc_mjx.training.loop import Trainer, TrainState, initial_policy
+from transmpc_mjx.training.validation import SCORE_MIN_HORIZON
 
 
 @dataclass
@@ -40,7 +41,8 @@ def build(config: TrainConfig) -> tuple[Policy, Trainer]:
 def train(config: TrainConfig, run_dir: str | Path | None = None, resume: bool = False,
           callback: Callable[[dict], None] | None = None, stop_after: int | None = None,
           time_limit: float | None = None, overwrite: bool = False) -> TrainResult:
-    """Train a policy; checkpoint into ``run_dir`` every ``config.checkpoint_every`` iterations.
+    """Train a policy; checkpoint into ``run_dir`` every ``config.checkpoint_every`` iterations,
+    and keep the policy with the best validation score (``val_score``) as ``run_dir/best``.
 
     Args:
       config: the run's configuration.
@@ -80,11 +82,13 @@ def train(config: TrainConfig, run_dir: str | Path | None = None, resume: bool =
             run_folder.write_text_atomic(run_dir / run_folder.INIT_FILE, json.dumps(source, indent=2) + "\n")
     metrics: list[dict] = []
     out_of_time = False
+    best = run_folder.best_score(run_dir) if run_dir is not None else None
     if int(state.step) == 0:
         initial = {"step": 0, **{k: float(v) for k, v in jax.device_get(jax.jit(trainer.evaluate)(state.average)).items()}}
         metrics.append(initial)
         if run_dir is not None:
             run_folder.append_log(run_dir, initial)
+            best = _keep_if_best(run_dir, config, initial, state.average, best)
     total = config.steps if stop_after is None else min(stop_after, config.steps)
     run_started = time.perf_counter()
     if int(state.step) < total:  # compiled apart, so that chunk times (and the CLI's ETA) exclude it
@@ -104,6 +108,7 @@ def train(config: TrainConfig, run_dir: str | Path | None = None, resume: bool =
             record["stopped_early"] = True
         if run_dir is not None:
             run_folder.append_log(run_dir, record)
+            best = _keep_if_best(run_dir, config, record, state.average, best)
             if record["step"] % config.checkpoint_every == 0 or record["step"] == config.steps or out_of_time:
                 checkpoint.save_train_state(manager, record["step"], state)
         if callback is not None:
@@ -116,3 +121,15 @@ def train(config: TrainConfig, run_dir: str | Path | None = None, resume: bool =
         manager.close()
     params = jax.device_get(state.average)
     return TrainResult(config=config, policy=policy, params=params, metrics=metrics, state=state)
+
+
+def _keep_if_best(run_dir: Path, config: TrainConfig, record: dict, params, best: float) -> float:
+    """Write ``params`` as the run's ``best/`` if this record's validation score beats ``best``
+    (strictly, so ties keep the earlier, less trained policy); returns the best score now."""
+    score = record.get("val_score")
+    if score is None or not np.isfinite(score) or score >= best:
+        return best
+    choice = {"step": record["step"], "val_score": score, "val_ratio": record.get("val_ratio"),
+              "score": f"worst closed-loop J / IPOPT's J over the validation runs at N >= {SCORE_MIN_HORIZON}"}
+    checkpoint.save_best(run_dir, params, config.to_json(), choice)
+    return score

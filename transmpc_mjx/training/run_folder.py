@@ -6,6 +6,8 @@ Layout::
     log.jsonl          one line of metrics per chunk
     train_state/<step> full TrainState for resuming (orbax, :mod:`transmpc_mjx.training.checkpoint`)
     policy/            parameters only, what :func:`transmpc_mjx.load_controller` reads
+    best/              the policy of the iteration with the lowest validation score so far, as a
+                       run folder of its own (config.json, policy/, best.json: iteration, score)
 
 Nothing here imports jax, so :func:`plan_run` refuses a wrong folder (or a resume with another
 config) at once, before anything is compiled.
@@ -24,7 +26,9 @@ from transmpc_mjx.training.config import TrainConfig
 
 CONFIG_FILE, LOG_FILE, POLICY_DIR, STATE_DIR = "config.json", "log.jsonl", "policy", "train_state"
 INIT_FILE = "init_from.json"  # which policy a fine-tuned run started from (TrainConfig.init_from)
-RUN_ENTRIES = (CONFIG_FILE, LOG_FILE, POLICY_DIR, STATE_DIR, INIT_FILE, f".{POLICY_DIR}.tmp", f".{POLICY_DIR}.old")
+BEST_DIR, BEST_FILE = "best", "best.json"  # the policy chosen by the validation score, and why
+RUN_ENTRIES = (CONFIG_FILE, LOG_FILE, POLICY_DIR, STATE_DIR, INIT_FILE, BEST_DIR,
+               *(f".{folder}.{suffix}" for folder in (POLICY_DIR, BEST_DIR) for suffix in ("tmp", "old")))
 
 
 # ----------------------------------------------------------------------------------- text files
@@ -74,6 +78,12 @@ def truncate_log(run_dir: Path, step: int) -> None:
     if path.is_file():
         kept = [line for line in path.read_text().splitlines() if line and json.loads(line)["step"] <= step]
         write_text_atomic(path, "".join(line + "\n" for line in kept))
+
+
+def best_score(run_dir: Path) -> float:
+    """The validation score of the policy in ``run_dir/best`` (infinity if there is none)."""
+    path = Path(run_dir) / BEST_DIR / BEST_FILE
+    return json.loads(path.read_text())["val_score"] if path.is_file() else float("inf")
 
 
 # ----------------------------------------------------------------------------- the folder's state

@@ -7,7 +7,9 @@ validation paths (``Plant.validation_paths``: geometries and parametrisations th
 benchmark paths) at a few horizons, and logs J and its ratio to IPOPT's J on the same runs. The
 IPOPT values are computed once (``scripts/validation_reference.py``) and shipped in
 ``transmpc_mjx/data/validation_ipopt.json``. Runs and checkpoints are chosen by these ratios,
-never by the benchmark paths.
+never by the benchmark paths: ``val_score``, the worst ratio at N >= 10 (short horizons are left
+out because there a 0.5% action error moves J by several percent either way), decides which
+policy a run keeps as ``best/``.
 """
 from __future__ import annotations
 
@@ -25,6 +27,7 @@ from transmpc_mjx.policies import Policy
 from transmpc_mjx.references import resolve_path
 
 HORIZONS = (5, 10, 15, 20)
+SCORE_MIN_HORIZON = 10  # val_score: the worst ratio over the runs at N >= this (all runs if none is)
 IPOPT_FILE = Path(__file__).resolve().parent.parent / "data" / "validation_ipopt.json"
 
 
@@ -89,9 +92,12 @@ def closed_loop_costs(plant: Plant, policy: Policy, params, validation: Validati
 
 def validation_metrics(costs, validation: ValidationSet) -> dict:
     """Log entries: ``val_J/<path>/N<n>`` per run and, where IPOPT's J is known for every run,
-    ``val_ratio`` (mean of J / J_IPOPT) and ``val_ratio_max`` (the worst run)."""
+    ``val_ratio`` (mean of J / J_IPOPT), ``val_ratio_max`` (the worst run) and ``val_score``
+    (the worst run at N >= :data:`SCORE_MIN_HORIZON`, the selection score)."""
     metrics = {f"val_J/{label}": costs[i] for i, label in enumerate(validation.labels)}
     if np.all(np.isfinite(validation.ipopt_cost)):
         ratios = costs / jnp.asarray(validation.ipopt_cost, costs.dtype)
-        metrics.update(val_ratio=jnp.mean(ratios), val_ratio_max=jnp.max(ratios))
+        long = validation.horizons >= SCORE_MIN_HORIZON
+        scored = ratios[long] if long.any() else ratios
+        metrics.update(val_ratio=jnp.mean(ratios), val_ratio_max=jnp.max(ratios), val_score=jnp.max(scored))
     return metrics
