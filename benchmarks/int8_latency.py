@@ -1,0 +1,152 @@
+"""int8 weights and a second thread for a large policy under ONNX Runtime: speed and what they cost.
+
+The paper-size TransMPC (1.26 M parameters) runs its float32 graph at about 3.7x IPOPT's time on
+the 2-core CPU, and its arithmetic (5.4e7 FLOP at N = 20) is already near what one core's MLAS
+GEMMs give. What is left: integer GEMMs (ONNX Runtime's dynamic quantisation: per-channel int8
+weights, activations quantised per call) and a second intra-op thread (with the pool's workers
+spinning between ops, or sleeping). Variants of the per-N graph:
+
+    fp32          the export as shipped
+    int8-all      every MatMul quantised (the attention's projections among them; the
+                  attention operator itself has no int8 form for its ONNX attributes)
+    int8-body     only the encoder's wide products (both weight dimensions >= 64): the feature
+                  embedding and the action head, where the inputs' and outputs' range is, stay
+                  float32
+
+Each variant is timed at batch 1 beside IPOPT warm-started in the same run (``run_timing``),
+its actions are compared with the float32 graph's on seeded problems, and it drives the
+benchmark closed loop (J on ``sine`` and ``dlc``), so speed and accuracy sit side by side.
+
+    python benchmarks/int8_latency.py checkpoints/vehicle-transmpc-paper --horizons 10 20 --out DIR
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+from pathlib import Path
+
+import _common as c
+import numpy as np
+import onnx
+
+from transmpc_mjx.controller import load_controller
+from transmpc_mjx.deploy import transmpc_onnx
+from transmpc_mjx.deploy.onnx_export import policy_model, sidecar
+from transmpc_mjx.deploy.runtime import package_checks
+from transmpc_mjx.evaluation.closed_loop_study import run_closed_loop
+from transmpc_mjx.evaluation.timing import run_timing
+from transmpc_mjx.export import sample_problems
+
+WIDE = 64  # int8-body quantises products whose weight has both dimensions at least this
+
+
+def quantised(model: onnx.ModelProto, variant: str) -> bytes:
+    """The model with the variant's products in int8 (dynamic quantisation), serialised."""
+    from onnxruntime.quantization import QuantType, quantize_dynamic
+
+    if variant == "fp32":
+        return model.SerializeToString()
+    model = onnx.ModelProto.FromString(model.SerializeToString())  # a copy, its nodes named for the choice
+    for i, node in enumerate(model.graph.node):
+        node.name = node.name or f"{node.op_type}_{i}"
+    weights = {init.name: tuple(init.dims) for init in model.graph.initializer}
+    products = [node for node in model.graph.node if node.op_type == "MatMul"]
+    chosen = [node.name for node in products if variant == "int8-all"
+              or all(min(weights.get(name, (0,))) >= WIDE for name in node.input[1:2])]
+    with tempfile.TemporaryDirectory() as folder:
+        source, target = Path(folder) / "fp32.onnx", Path(folder) / "int8.onnx"
+        source.write_bytes(model.SerializeToString())
+        quantize_dynamic(source, target, weight_type=QuantType.QInt8, per_channel=True, nodes_to_quantize=chosen,
+                         op_types_to_quantize=["MatMul"])
+        return target.read_bytes()
+
+
+def spinning(threads: int):
+    options = transmpc_onnx.session_options(threads)
+    options.add_session_config_entry("session.intra_op.allow_spinning", "1")
+    return options
+
+
+def controllers(controller, horizons, variants, threads):
+    """``{"<variant> <threads>t[ spin]": OnnxController}``, one fixed-shape graph per horizon."""
+    plant, policy, params = controller.plant, controller.policy, controller.params
+    models = {n: policy_model(policy, params, horizon=n) for n in horizons}
+    built = {}
+    for variant in variants:
+        graphs = {n: quantised(model, variant) for n, model in models.items()}
+        for count in threads:
+            for spin in ([False, True] if count > 1 else [False]):
+                options = spinning(count) if spin else transmpc_onnx.session_options(count)
+                members = [transmpc_onnx.Graph(data, {**sidecar(controller, data, [n], True, "fused", None, controller.name)},
+                                               options) for n, data in graphs.items()]
+                name = f"{variant} {count}t{' spin' if spin else ''}"
+                built[name] = transmpc_onnx.assemble(members, check=package_checks(plant), plant=plant)
+    return built
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("checkpoint")
+    parser.add_argument("--horizons", type=int, nargs="+", default=[10, 20])
+    parser.add_argument("--variants", nargs="+", default=["fp32", "int8-all", "int8-body"])
+    parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--rounds", type=int, default=3, help="timing runs, each with IPOPT in it")
+    parser.add_argument("--calls", type=int, default=200)
+    parser.add_argument("--problems", type=int, default=200)
+    parser.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args()
+    controller = load_controller(args.checkpoint)
+    plant = controller.plant
+    built = controllers(controller, args.horizons, args.variants, args.threads)
+    one_thread = {name.split()[0]: ctrl for name, ctrl in built.items() if name.endswith(" 1t")}
+
+    problems = sample_problems(plant, controller.n_max, args.horizons, count=args.problems, seed=0)
+    action_error = {}
+    for name, ctrl in one_thread.items():
+        action_error[name] = {}
+        for n, (states, references) in problems.items():
+            got = np.stack([ctrl(s, r) for s, r in zip(states, references)])
+            want = np.stack([one_thread["fp32"](s, r) for s, r in zip(states, references)])
+            scale = (np.asarray(plant.u_high) - np.asarray(plant.u_low)) / 2
+            action_error[name][n] = {"max_abs": float(np.abs(got - want).max()),
+                                     "mean_rel_half_range": float((np.abs(got - want) / scale).mean())}
+    metrics, _ = run_closed_loop(plant, one_thread, ["sine", "dlc"], args.horizons, progress=False)
+    closed = {name: {path: {n: m["J"] for n, m in runs.items()} for path, runs in by_path.items()}
+              for name, by_path in metrics.items()}
+    rounds = [run_timing(plant, built, args.horizons, n_calls=args.calls, batch_sizes=(), progress=False)
+              for _ in range(args.rounds)]
+    results = {"wide": WIDE, "action_error_vs_fp32": action_error, "closed_loop_J": closed,
+               "timing": [{key: r[key] for key in ("machine", "ipopt", "controllers", "ratio")} for r in rounds]}
+    c.write_json(args.out / "int8_latency.json", args, results)
+    text = report(results, args.horizons)
+    (args.out / "int8_latency.md").write_text(text + "\n")
+    print(text)
+
+
+def report(results: dict, horizons) -> str:
+    """A Markdown table: per variant and thread setting, the range over the rounds of the median
+    time, the largest p99, the ratio to IPOPT, J against the float32 graph's, the action error."""
+    timing, fp32 = results["timing"], results["closed_loop_J"]["fp32"]
+    lines = ["| variant | " + " | ".join(f"N = {n}: µs median (worst p99), x IPOPT" for n in horizons)
+             + " | J / J fp32 (sine, dlc; each N) | mean action error, % of half range (each N) |",
+             "| --- |" + " --- |" * (len(horizons) + 2)]
+    for name in timing[0]["controllers"]:
+        variant = name.split()[0]
+        cells = []
+        for n in horizons:
+            times = [1e6 * r["controllers"][name][n]["wall"] for r in timing]
+            p99 = max(1e6 * r["controllers"][name][n]["wall_p99"] for r in timing)
+            ratios = [r["ratio"][name][n]["wall"] for r in timing]
+            cells.append(f"{min(times):.0f}-{max(times):.0f} ({p99:.0f}), {min(ratios):.1f}-{max(ratios):.1f}x")
+        J = results["closed_loop_J"][variant]
+        rel = ", ".join(f"{J[path][n] / fp32[path][n]:.4f}" for path in J for n in J[path])
+        err = ", ".join(f"{100 * e['mean_rel_half_range']:.2f}" for e in results["action_error_vs_fp32"][variant].values())
+        lines.append(f"| {name} | " + " | ".join(cells) + f" | {rel} | {err} |")
+    ipopt = "; ".join(f"N = {n}: {min(r['ipopt'][n]['wall'] for r in timing) * 1e3:.2f}-"
+                      f"{max(r['ipopt'][n]['wall'] for r in timing) * 1e3:.2f} ms" for n in horizons)
+    return "\n".join(lines + ["", f"IPOPT, warm-started, in the same runs: {ipopt}. {timing[0]['machine']}."])
+
+
+if __name__ == "__main__":
+    main()
