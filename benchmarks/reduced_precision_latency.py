@@ -1,23 +1,27 @@
-"""int8 weights and a second thread for a large policy under ONNX Runtime: speed and what they cost.
+"""Reduced precision and a second thread for a large policy on the CPU: speed and what they cost.
 
-The paper-size TransMPC (1.26 M parameters) runs its float32 graph at about 3.7x IPOPT's time on
-the 2-core CPU, and its arithmetic (5.4e7 FLOP at N = 20) is already near what one core's MLAS
+The paper-size TransMPC (1.26 M parameters) runs its float32 graph at about 4x IPOPT's time on
+the 2-core CPU, and its arithmetic (5.4e7 FLOP at N = 20) is already near what one core's float32
 GEMMs give. What is left: integer GEMMs (ONNX Runtime's dynamic quantisation: per-channel int8
-weights, activations quantised per call) and a second intra-op thread (with the pool's workers
-spinning between ops, or sleeping). Variants of the per-N graph:
+weights, activations quantised per call), bfloat16 on the CPU's matrix units (AMX; OpenVINO's CPU
+plugin runs an ONNX graph in bf16 when asked, ONNX Runtime's CPU kernels have no bf16 GEMM), and a
+second intra-op thread (the pool's workers spinning between ops, or sleeping). Variants of the
+per-N graph:
 
-    fp32          the export as shipped
+    fp32          the export as shipped (ONNX Runtime)
     int8-all      every MatMul quantised (the attention's projections among them; the
                   attention operator itself has no int8 form for its ONNX attributes)
     int8-body     only the encoder's wide products (both weight dimensions >= 64): the feature
                   embedding and the action head, where the inputs' and outputs' range is, stay
                   float32
+    ov-f32, ov-bf16   the same float32 graph run by OpenVINO's CPU plugin at that inference
+                  precision (needs ``pip install openvino``; not a package dependency)
 
 Each variant is timed at batch 1 beside IPOPT warm-started in the same run (``run_timing``),
 its actions are compared with the float32 graph's on seeded problems, and it drives the
 benchmark closed loop (J on ``sine`` and ``dlc``), so speed and accuracy sit side by side.
 
-    python benchmarks/int8_latency.py checkpoints/vehicle-transmpc-paper --horizons 10 20 --out DIR
+    python benchmarks/reduced_precision_latency.py checkpoints/vehicle-transmpc-paper --horizons 10 20 --out DIR
 """
 from __future__ import annotations
 
@@ -68,20 +72,41 @@ def spinning(threads: int):
     return options
 
 
+class OpenVinoGraph:
+    """A graph run by OpenVINO's CPU plugin, called like :class:`transmpc_onnx.Graph`."""
+
+    def __init__(self, model: bytes, meta: dict, precision: str, threads: int):
+        import openvino as ov
+
+        core = ov.Core()
+        compiled = core.compile_model(core.read_model(model, b""), "CPU", {
+            "INFERENCE_PRECISION_HINT": precision, "INFERENCE_NUM_THREADS": str(threads),
+            "PERFORMANCE_HINT": "LATENCY", "NUM_STREAMS": "1"})
+        self.meta, self.request = meta, compiled.create_infer_request()
+
+    def __call__(self, state: np.ndarray, reference: np.ndarray) -> np.ndarray:
+        self.request.infer({"state": state.astype(np.float32), "reference": reference.astype(np.float32)})
+        return self.request.get_output_tensor(0).data.astype(float)
+
+
 def controllers(controller, horizons, variants, threads):
     """``{"<variant> <threads>t[ spin]": OnnxController}``, one fixed-shape graph per horizon."""
     plant, policy, params = controller.plant, controller.policy, controller.params
     models = {n: policy_model(policy, params, horizon=n) for n in horizons}
     built = {}
     for variant in variants:
-        graphs = {n: quantised(model, variant) for n, model in models.items()}
+        on_openvino = variant.startswith("ov-")
+        graphs = {n: quantised(model, "fp32" if on_openvino else variant) for n, model in models.items()}
         for count in threads:
-            for spin in ([False, True] if count > 1 else [False]):
-                options = spinning(count) if spin else transmpc_onnx.session_options(count)
-                members = [transmpc_onnx.Graph(data, {**sidecar(controller, data, [n], True, "fused", None, controller.name)},
-                                               options) for n, data in graphs.items()]
+            for spin in ([False, True] if count > 1 and not on_openvino else [False]):
+                def graph(n, data):
+                    meta = sidecar(controller, data, [n], True, "fused", None, controller.name)
+                    if on_openvino:
+                        return OpenVinoGraph(data, meta, variant[len("ov-"):], count)
+                    return transmpc_onnx.Graph(data, meta, spinning(count) if spin else transmpc_onnx.session_options(count))
                 name = f"{variant} {count}t{' spin' if spin else ''}"
-                built[name] = transmpc_onnx.assemble(members, check=package_checks(plant), plant=plant)
+                built[name] = transmpc_onnx.assemble([graph(n, data) for n, data in graphs.items()],
+                                                     check=package_checks(plant), plant=plant)
     return built
 
 
@@ -118,9 +143,9 @@ def main() -> None:
               for _ in range(args.rounds)]
     results = {"wide": WIDE, "action_error_vs_fp32": action_error, "closed_loop_J": closed,
                "timing": [{key: r[key] for key in ("machine", "ipopt", "controllers", "ratio")} for r in rounds]}
-    c.write_json(args.out / "int8_latency.json", args, results)
+    c.write_json(args.out / "reduced_precision_latency.json", args, results)
     text = report(results, args.horizons)
-    (args.out / "int8_latency.md").write_text(text + "\n")
+    (args.out / "reduced_precision_latency.md").write_text(text + "\n")
     print(text)
 
 
