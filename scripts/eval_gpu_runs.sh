@@ -5,7 +5,7 @@
 set -eu
 TMP=$(mktemp -d)
 for tgz in "$@"; do tar xzf "$tgz" -C "$TMP"; done
-BUDGET_TAG=${BUDGET_TAG:-3k}  # 1k for scripts/gpu_jobs_short.txt
+BUDGET_TAG=${BUDGET_TAG:-3k}  # 1k for docs/data/gpu-job-lists/gpu_jobs_short.txt
 B=checkpoints/vehicle-paper-$BUDGET_TAG; P=checkpoints/vehicle-pareto
 mkdir -p $B $P
 take() {  # take RUN DESTINATION: a run that exists in the archive replaces DESTINATION

@@ -1,6 +1,6 @@
 """Choose the training recipe of an ablation by the rule written into its job list before it ran.
 
-    python scripts/select_recipe.py --runs /tmp/gpu_runs --jobs scripts/gpu_jobs_2026-12-16.txt --prefix abl-
+    python scripts/select_recipe.py --runs /tmp/gpu_runs --jobs docs/data/gpu-job-lists/gpu_jobs_2026-12-16.txt --prefix abl-
 
 Waits until every ablation run of the job list (names ``<prefix><variant>-s<seed>``) has finished
 or was skipped, then scores each variant by the mean over its seeds of a score read from the last
