@@ -6,7 +6,7 @@ Waits until every ablation run of the job list (names ``<prefix><variant>-s<seed
 or was skipped, then scores each variant by the mean over its seeds of a score read from the last
 line of its training log (an unfinished or non-finite run scores infinity): ``--score mean``,
 ``val_ratio`` (closed-loop J / IPOPT's J averaged over the validation paths and horizons);
-``--score worst-long``, the largest J / IPOPT's J over the validation paths at N = 10, 15, 20
+``--score worst-long``, ``val_score``: the largest J / IPOPT's J over the validation paths at N >= 10
 (short horizons left out: their closed loop moves by several percent under a 0.5% input
 perturbation, docs/results.md). The lowest score wins, except that a
 variant trained for more iterations than the cheapest variant wins only if it beats the best
@@ -22,6 +22,8 @@ import re
 import time
 from pathlib import Path
 
+from transmpc_mjx.training.validation import SCORE_MIN_HORIZON
+
 
 def ablation_runs(jobs: Path, prefix: str) -> list[str]:
     names = [line.split()[1] for line in jobs.read_text().splitlines() if line.strip() and not line.startswith("#")]
@@ -36,10 +38,13 @@ IPOPT_J = Path(__file__).resolve().parents[1] / "transmpc_mjx" / "data" / "valid
 
 
 def worst_long(record: dict, plant: str) -> float:
-    """The largest closed-loop J / IPOPT's J over the validation paths at N = 10, 15, 20."""
+    """The record's ``val_score`` (training logs it); for logs written before it existed, the
+    same from the logged J: the largest J / IPOPT's J over the validation runs at N >= 10."""
+    if "val_score" in record:
+        return record["val_score"]
     reference = json.loads(IPOPT_J.read_text())[plant]["J"]
     ratios = [value / reference[path][n] for key, value in record.items() if key.startswith("val_J/")
-              for path, n in [key[len("val_J/"):].rsplit("/N", 1)] if int(n) >= 10]
+              for path, n in [key[len("val_J/"):].rsplit("/N", 1)] if int(n) >= SCORE_MIN_HORIZON]
     return max(ratios) if ratios else math.inf
 
 

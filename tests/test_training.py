@@ -1,4 +1,5 @@
 """Training: the cost falls, checkpoints round-trip, resume equals an uninterrupted run, NaN guard."""
+import dataclasses
 import json
 import shutil
 
@@ -73,6 +74,18 @@ def test_resume_matches_an_uninterrupted_run(tiny_run, tiny_config, tmp_path):
     assert steps == sorted(set(steps))
     chosen = [json.loads((folder / "best" / "best.json").read_text()) for folder in (run_dir, tiny_run[0])]
     assert chosen[0]["step"] == chosen[1]["step"] and chosen[0]["val_score"] == pytest.approx(chosen[1]["val_score"])
+
+
+def test_a_resumed_run_drops_a_best_policy_from_after_its_checkpoint(tiny_run, tiny_config, tmp_path):
+    """A run killed after writing ``best/`` but before checkpointing that iteration repeats it
+    on resume: the stale ``best/`` (here a fake one with an unbeatable score) must not survive."""
+    run_dir = tmp_path / "killed"
+    train(tiny_config, run_dir, stop_after=tiny_config.checkpoint_every)
+    stale = run_dir / "best" / "best.json"
+    stale.write_text(json.dumps({"step": tiny_config.checkpoint_every + tiny_config.chunk, "val_score": 0.0}))
+    train(tiny_config, run_dir, resume=True)
+    chosen, reference = (json.loads((folder / "best" / "best.json").read_text()) for folder in (run_dir, tiny_run[0]))
+    assert chosen["val_score"] > 0 and chosen["step"] == reference["step"]
 
 
 def test_existing_run_is_not_overwritten_and_resume_needs_same_config(tiny_run, tiny_config):
@@ -186,13 +199,45 @@ def test_the_run_keeps_the_policy_with_the_best_validation_score(tiny_run):
                                log[first_best]["val_J/lane-change/N5"], rtol=1e-4)
 
 
+def test_best_is_the_lowest_score_and_a_tie_keeps_the_earlier(tiny_config, tmp_path):
+    from transmpc_mjx.training.checkpoint import ocp
+    from transmpc_mjx.training.run import BestPolicy
+
+    best = BestPolicy(tmp_path, tiny_config, "test")
+    for step, score in [(0, 3.0), (1, 1.0), (2, 2.0), (3, 1.0), (4, float("nan"))]:
+        best.offer({"step": step, "val_score": score}, {"w": np.full(2, step, np.float32)})
+        assert not (tmp_path / "best").exists()  # written with the checkpoints only
+    best.write()
+    chosen = json.loads((tmp_path / "best" / "best.json").read_text())
+    assert (best.score, chosen["step"], chosen["score"]) == (1.0, 1, "test")
+    np.testing.assert_array_equal(ocp.StandardCheckpointer().restore((tmp_path / "best" / "policy").absolute())["w"], [1, 1])
+    assert json.loads((tmp_path / "best" / "config.json").read_text()) == json.loads(tiny_config.to_json())
+
+
+def test_resume_keeps_a_best_policy_it_reached_and_an_interrupted_swap_is_undone(tmp_path):
+    from transmpc_mjx.training import run_folder
+
+    best = tmp_path / "best"
+    best.mkdir()
+    (best / "best.json").write_text(json.dumps({"step": 50, "val_score": 0.5}))
+    assert run_folder.best_score(tmp_path, restored_step=100) == 0.5 and best.is_dir()
+    best.rename(tmp_path / ".best.old")  # killed between the two renames of a replacement
+    run_folder.recover_swaps(tmp_path)
+    assert run_folder.best_score(tmp_path, restored_step=50) == 0.5
+    assert run_folder.best_score(tmp_path, restored_step=40) == float("inf") and not best.exists()
+
+
 def test_the_validation_score_leaves_short_horizons_out():
-    from transmpc_mjx.training.validation import ValidationSet, validation_metrics
+    from transmpc_mjx.training.validation import ValidationSet, score_description, validation_metrics
 
     validation = ValidationSet(labels=("a/N5", "a/N10", "a/N20"), starts=np.zeros((3, 1)), tables=np.zeros((3, 1, 1)),
                                horizons=np.array([5, 10, 20]), ipopt_cost=np.array([1.0, 2.0, 4.0]))
     metrics = validation_metrics(jnp.array([2.0, 2.2, 4.8]), validation)
     np.testing.assert_allclose([metrics["val_ratio_max"], metrics["val_score"]], [2.0, 1.2])
+    assert score_description(validation).endswith("at N = 10, 20")
+    short = dataclasses.replace(validation, horizons=np.array([5, 5, 8]))
+    assert validation_metrics(jnp.array([2.0, 2.2, 4.8]), short)["val_score"] == pytest.approx(2.0)
+    assert score_description(short).endswith("at N = 5, 8")
 
 
 def test_task_options_shape_the_training_task():

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Callable
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from transmpc_mjx.plants import resolve
@@ -16,7 +17,7 @@ from transmpc_mjx.policies import Policy, count_parameters, make_policy
 from transmpc_mjx.training import checkpoint, run_folder
 from transmpc_mjx.training.config import TrainConfig
 from transmpc_mjx.training.loop import Trainer, TrainState, initial_policy
-from transmpc_mjx.training.validation import SCORE_MIN_HORIZON
+from transmpc_mjx.training.validation import score_description
 
 
 @dataclass
@@ -67,6 +68,7 @@ def train(config: TrainConfig, run_dir: str | Path | None = None, resume: bool =
     manager = None
     if run_dir is not None:
         run_dir = Path(run_dir)
+        run_folder.recover_swaps(run_dir)
         if plan.clear:
             run_folder.clear_run(run_dir)
         run_dir.mkdir(parents=True, exist_ok=True)
@@ -82,13 +84,14 @@ def train(config: TrainConfig, run_dir: str | Path | None = None, resume: bool =
             run_folder.write_text_atomic(run_dir / run_folder.INIT_FILE, json.dumps(source, indent=2) + "\n")
     metrics: list[dict] = []
     out_of_time = False
-    best = run_folder.best_score(run_dir) if run_dir is not None else None
+    best = None if run_dir is None else BestPolicy(run_dir, config, score_description(trainer.validation),
+                                                   run_folder.best_score(run_dir, int(state.step)))
     if int(state.step) == 0:
         initial = {"step": 0, **{k: float(v) for k, v in jax.device_get(jax.jit(trainer.evaluate)(state.average)).items()}}
         metrics.append(initial)
         if run_dir is not None:
             run_folder.append_log(run_dir, initial)
-            best = _keep_if_best(run_dir, config, initial, state.average, best)
+            best.offer(initial, state.average)
     total = config.steps if stop_after is None else min(stop_after, config.steps)
     run_started = time.perf_counter()
     if int(state.step) < total:  # compiled apart, so that chunk times (and the CLI's ETA) exclude it
@@ -108,8 +111,9 @@ def train(config: TrainConfig, run_dir: str | Path | None = None, resume: bool =
             record["stopped_early"] = True
         if run_dir is not None:
             run_folder.append_log(run_dir, record)
-            best = _keep_if_best(run_dir, config, record, state.average, best)
+            best.offer(record, state.average)
             if record["step"] % config.checkpoint_every == 0 or record["step"] == config.steps or out_of_time:
+                best.write()
                 checkpoint.save_train_state(manager, record["step"], state)
         if callback is not None:
             callback(record)
@@ -123,13 +127,25 @@ def train(config: TrainConfig, run_dir: str | Path | None = None, resume: bool =
     return TrainResult(config=config, policy=policy, params=params, metrics=metrics, state=state)
 
 
-def _keep_if_best(run_dir: Path, config: TrainConfig, record: dict, params, best: float) -> float:
-    """Write ``params`` as the run's ``best/`` if this record's validation score beats ``best``
-    (strictly, so ties keep the earlier, less trained policy); returns the best score now."""
-    score = record.get("val_score")
-    if score is None or not np.isfinite(score) or score >= best:
-        return best
-    choice = {"step": record["step"], "val_score": score, "val_ratio": record.get("val_ratio"),
-              "score": f"worst closed-loop J / IPOPT's J over the validation runs at N >= {SCORE_MIN_HORIZON}"}
-    checkpoint.save_best(run_dir, params, config.to_json(), choice)
-    return score
+class BestPolicy:
+    """The run's policy with the lowest validation score so far (``val_score``; ties keep the
+    earlier, less trained one), written as ``run_dir/best`` with the training-state checkpoints,
+    so ``best/`` never names an iteration that a resumed run would repeat."""
+
+    def __init__(self, run_dir: Path, config: TrainConfig, label: str, score: float = float("inf")):
+        self.run_dir, self.config, self.label, self.score = run_dir, config, label, score
+        self.pending = None  # (choice, host parameters) better than what best/ holds, not yet written
+
+    def offer(self, record: dict, params) -> None:
+        score = record.get("val_score")
+        if score is not None and np.isfinite(score) and score < self.score:
+            self.score = score
+            choice = {"step": record["step"], "val_score": score, "val_ratio": record.get("val_ratio"),
+                      "score": self.label}
+            self.pending = choice, jax.device_get(params)  # a host copy: the next chunk donates the state
+
+    def write(self) -> None:
+        if self.pending is not None:
+            choice, params = self.pending
+            checkpoint.save_best(self.run_dir, jax.tree.map(jnp.asarray, params), self.config.to_json(), choice)
+            self.pending = None

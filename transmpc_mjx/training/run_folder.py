@@ -80,10 +80,29 @@ def truncate_log(run_dir: Path, step: int) -> None:
         write_text_atomic(path, "".join(line + "\n" for line in kept))
 
 
-def best_score(run_dir: Path) -> float:
-    """The validation score of the policy in ``run_dir/best`` (infinity if there is none)."""
-    path = Path(run_dir) / BEST_DIR / BEST_FILE
-    return json.loads(path.read_text())["val_score"] if path.is_file() else float("inf")
+def best_score(run_dir: Path, restored_step: int) -> float:
+    """The validation score of the policy in ``run_dir/best`` (infinity if there is none).
+
+    A ``best/`` from an iteration after ``restored_step`` (written after the last checkpoint of a
+    killed run) is deleted: the resumed run repeats those iterations and chooses again.
+    """
+    folder = Path(run_dir) / BEST_DIR
+    if not (folder / BEST_FILE).is_file():
+        return float("inf")
+    chosen = json.loads((folder / BEST_FILE).read_text())
+    if chosen["step"] > restored_step:
+        shutil.rmtree(folder)
+        return float("inf")
+    return chosen["val_score"]
+
+
+def recover_swaps(run_dir: Path) -> None:
+    """Put back ``policy/`` or ``best/`` where a run was killed between the two renames that
+    replace it (``checkpoint._replace_folder``): the old folder is then still beside it."""
+    for name in (POLICY_DIR, BEST_DIR):
+        target, old = Path(run_dir) / name, Path(run_dir) / f".{name}.old"
+        if old.is_dir() and not target.exists():
+            os.replace(old, target)
 
 
 # ----------------------------------------------------------------------------- the folder's state

@@ -90,6 +90,21 @@ def closed_loop_costs(plant: Plant, policy: Policy, params, validation: Validati
                           jnp.asarray(validation.horizons))
 
 
+def scored_runs(validation: ValidationSet) -> np.ndarray:
+    """Which runs ``val_score`` takes the worst of: those at N >= :data:`SCORE_MIN_HORIZON`, or
+    every run when none is that long."""
+    long = validation.horizons >= SCORE_MIN_HORIZON
+    return long if long.any() else np.ones_like(long)
+
+
+def score_description(validation: ValidationSet | None) -> str:
+    """What ``val_score`` is for this validation set, in words (recorded with a chosen policy)."""
+    if validation is None:
+        return "no validation runs"
+    horizons = sorted({int(n) for n in validation.horizons[scored_runs(validation)]})
+    return f"worst closed-loop J / IPOPT's J over the validation runs at N = {', '.join(map(str, horizons))}"
+
+
 def validation_metrics(costs, validation: ValidationSet) -> dict:
     """Log entries: ``val_J/<path>/N<n>`` per run and, where IPOPT's J is known for every run,
     ``val_ratio`` (mean of J / J_IPOPT), ``val_ratio_max`` (the worst run) and ``val_score``
@@ -97,7 +112,6 @@ def validation_metrics(costs, validation: ValidationSet) -> dict:
     metrics = {f"val_J/{label}": costs[i] for i, label in enumerate(validation.labels)}
     if np.all(np.isfinite(validation.ipopt_cost)):
         ratios = costs / jnp.asarray(validation.ipopt_cost, costs.dtype)
-        long = validation.horizons >= SCORE_MIN_HORIZON
-        scored = ratios[long] if long.any() else ratios
-        metrics.update(val_ratio=jnp.mean(ratios), val_ratio_max=jnp.max(ratios), val_score=jnp.max(scored))
+        metrics.update(val_ratio=jnp.mean(ratios), val_ratio_max=jnp.max(ratios),
+                       val_score=jnp.max(ratios[scored_runs(validation)]))
     return metrics
