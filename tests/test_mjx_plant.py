@@ -166,6 +166,28 @@ def test_jacobian_vjp_is_the_reverse_mode_derivative():
         np.testing.assert_allclose(g, w, rtol=1e-6)
 
 
+def test_the_contact_study_variants_change_what_they_say():
+    """The variants of scripts/contact_gap_factors.py, from 5 m/s: through a 0.5 s turn the MJX
+    vehicle as trained on gains speed and with the steering drag loses it; the contact twin
+    gains 2.7% less speed than commanded and, with its drive torque sized for the wheels' spin
+    too, the commanded 1 m/s within 0.3%."""
+    from transmpc_mjx.plants import contact, mjx_robots
+
+    start, turn, accelerate = [0.0, 0.0, 0.0, 5.0, 0.0, 0.0], [0.0, 0.05], [1.0, 0.0]
+    for drag, sign in ((False, 1), (True, -1)):
+        model = mjx_robots.vehicle_model(steering_drag=drag)
+        step, s = jax.jit(model.step), model.embed(jnp.asarray(start))
+        for u in [turn] * 5 + [[0.0, 0.0]] * 5:
+            s = step(s, jnp.asarray(u))
+        assert sign * (float(model.observe(s)[3]) - 5.0) > 0.005
+    for spin, gained in ((False, 0.9725), (True, 1.0)):
+        model = contact.vehicle_model(drive_spin_inertia=spin)
+        s = model.embed(np.asarray(start))
+        for _ in range(10):
+            s = model.step(s, np.asarray(accelerate))
+        assert float(model.observe(s)[3]) - 5.0 == pytest.approx(gained, abs=0.003)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("make, x0", [(make_vehicle_mjx, [0.3, -0.2, 0.1, 4.0, 0.2, 0.1]),
                                       (make_diffdrive_mjx, [0.3, -0.2, 0.1, 0.5, 0.3, 2.0, 0.4, 0.3])],

@@ -125,13 +125,18 @@ def _stepper(model: mujoco.MjModel, ctrl_law, dt: float, n_extra: int):
     return step_fn
 
 
-def vehicle_model() -> Model:
+def vehicle_model(drive_spin_inertia: bool = False) -> Model:
     """The vehicle rolling on its wheels (:func:`vehicle_contact_spec`): rear-wheel torques for
-    m * ax, front steering servos at delta."""
+    m * ax, front steering servos at delta. The torque accelerates the wheels' spin too, so the
+    car gains 2.7% less speed than commanded; ``drive_spin_inertia`` asks for (m + sum I / r^2) * ax
+    instead (a study variant, ``scripts/contact_gap_factors.py``)."""
     model = vehicle_contact_spec().compile()
     radius = float(model.geom("tyre_rl").size[0])
-    chassis = FreeChassis(model, {f"spin_{w}": model.body(f"wheel_{w}").pos[1] for w in ("fl", "fr", "rl", "rr")})
+    wheels = ("fl", "fr", "rl", "rr")
+    chassis = FreeChassis(model, {f"spin_{w}": model.body(f"wheel_{w}").pos[1] for w in wheels})
     mass = float(model.body_subtreemass[model.body("chassis").id])
+    if drive_spin_inertia:
+        mass += sum(float(model.body_inertia[model.body(f"wheel_{w}").id][1]) for w in wheels) / radius**2
     ids = {n: model.actuator(n).id for n in ("drive_rl", "drive_rr", "steer_fl", "steer_fr")}
 
     def ctrl_law(s0, u):

@@ -26,19 +26,26 @@ def _weld_steering(spec) -> None:
         spec.delete(spec.joint(name))
 
 
-def vehicle_model(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "vehicle.xml", **step_options) -> Model:
+def vehicle_model(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "vehicle.xml", steering_drag: bool = False,
+                  **step_options) -> Model:
     """The vehicle of docs/problem.md on MJX: s = [qpos, qvel] of ``vehicle.xml`` with the steering welded
     (s = [px, py, phi, vx_world, vy_world, w]), x = [px, py, phi, vx, vy, w] with body-frame
-    speeds, input [ax, delta]."""
+    speeds, input [ax, delta]. ``steering_drag`` adds the front tyre force's component along the
+    chassis (-F_yf sin delta), which the law's small-steering-angle form leaves out (a study variant,
+    ``scripts/contact_gap_factors.py``; the training plant keeps the documented law)."""
     model = load_model(xml, timestep=vehicle.T / n_substeps, edit=_weld_steering)
     chassis = PlanarBody(model)
     ctrl = Ctrl(model, ("drive", "front_slip", "front_steer", "rear_slip"))
     mass = float(model.body_subtreemass[model.body("chassis").id])
 
     def tyre_law(s0, data, u):
-        vx, _ = chassis.body_velocity(data)
+        vx, vy = chassis.body_velocity(data)
         inverse_speed = 1.0 / jnp.maximum(vx, V_MIN)
-        return ctrl(drive=mass * u[0], front_slip=inverse_speed, front_steer=-u[1], rear_slip=inverse_speed)
+        drive = mass * u[0]
+        if steering_drag:
+            front = vehicle.KF * ((vy + vehicle.LF * data.qvel[chassis.dofs[2]]) * inverse_speed - u[1])
+            drive = drive - front * jnp.sin(u[1])
+        return ctrl(drive=drive, front_slip=inverse_speed, front_steer=-u[1], rear_slip=inverse_speed)
 
     return Model(
         name="vehicle", kind="mjx", dt=vehicle.T, state_names=vehicle.STATE_NAMES, input_names=vehicle.INPUT_NAMES,
