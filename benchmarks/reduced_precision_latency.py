@@ -119,6 +119,8 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=3, help="timing runs, each with IPOPT in it")
     parser.add_argument("--calls", type=int, default=200)
     parser.add_argument("--problems", type=int, default=200)
+    parser.add_argument("--offsets", type=float, nargs="+", default=[0.0, 10.0, 50.0, 100.0],
+                        help="metres the problems are moved along x for the position check")
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
     controller = load_controller(args.checkpoint)
@@ -127,26 +129,42 @@ def main() -> None:
     one_thread = {name.split()[0]: ctrl for name, ctrl in built.items() if name.endswith(" 1t")}
 
     problems = sample_problems(plant, controller.n_max, args.horizons, count=args.problems, seed=0)
-    action_error = {}
-    for name, ctrl in one_thread.items():
-        action_error[name] = {}
-        for n, (states, references) in problems.items():
-            got = np.stack([ctrl(s, r) for s, r in zip(states, references)])
-            want = np.stack([one_thread["fp32"](s, r) for s, r in zip(states, references)])
-            scale = (np.asarray(plant.u_high) - np.asarray(plant.u_low)) / 2
-            action_error[name][n] = {"max_abs": float(np.abs(got - want).max()),
-                                     "mean_rel_half_range": float((np.abs(got - want) / scale).mean())}
+    action_error = {name: {n: error(ctrl, one_thread["fp32"], *problems[n], plant) for n in args.horizons}
+                    for name, ctrl in one_thread.items()}
+    # The sampled problems lie within a metre of the origin; a car is anywhere. The same problems
+    # moved along x (state px and every reference row's x) show precision lost on raw positions.
+    longest = max(args.horizons)
+    at_offsets = {name: {d: error(ctrl, one_thread["fp32"], *moved(*problems[longest], d), plant)["mean_rel_half_range"]
+                         for d in args.offsets} for name, ctrl in one_thread.items()}
     metrics, _ = run_closed_loop(plant, one_thread, ["sine", "dlc"], args.horizons, progress=False)
     closed = {name: {path: {n: m["J"] for n, m in runs.items()} for path, runs in by_path.items()}
               for name, by_path in metrics.items()}
     rounds = [run_timing(plant, built, args.horizons, n_calls=args.calls, batch_sizes=(), progress=False)
               for _ in range(args.rounds)]
-    results = {"wide": WIDE, "action_error_vs_fp32": action_error, "closed_loop_J": closed,
+    results = {"wide": WIDE, "action_error_vs_fp32": action_error, "action_error_at_offsets": at_offsets,
+               "offsets_at_horizon": longest, "closed_loop_J": closed,
                "timing": [{key: r[key] for key in ("machine", "ipopt", "controllers", "ratio")} for r in rounds]}
     c.write_json(args.out / "reduced_precision_latency.json", args, results)
     text = report(results, args.horizons)
     (args.out / "reduced_precision_latency.md").write_text(text + "\n")
     print(text)
+
+
+def error(ctrl, reference_ctrl, states, references, plant) -> dict:
+    """Largest and mean |action difference| of ``ctrl`` from ``reference_ctrl`` (the mean in
+    units of each input's half range)."""
+    got = np.stack([ctrl(s, r) for s, r in zip(states, references)])
+    want = np.stack([reference_ctrl(s, r) for s, r in zip(states, references)])
+    scale = (np.asarray(plant.u_high) - np.asarray(plant.u_low)) / 2
+    return {"max_abs": float(np.abs(got - want).max()), "mean_rel_half_range": float((np.abs(got - want) / scale).mean())}
+
+
+def moved(states, references, offset: float):
+    """The problems with the car and its reference ``offset`` metres further along x."""
+    states, references = states.copy(), references.copy()
+    states[:, 0] += offset
+    references[..., 0] += offset
+    return states, references
 
 
 def report(results: dict, horizons) -> str:
@@ -170,7 +188,14 @@ def report(results: dict, horizons) -> str:
         lines.append(f"| {name} | " + " | ".join(cells) + f" | {rel} | {err} |")
     ipopt = "; ".join(f"N = {n}: {min(r['ipopt'][n]['wall'] for r in timing) * 1e3:.2f}-"
                       f"{max(r['ipopt'][n]['wall'] for r in timing) * 1e3:.2f} ms" for n in horizons)
-    return "\n".join(lines + ["", f"IPOPT, warm-started, in the same runs: {ipopt}. {timing[0]['machine']}."])
+    offsets = next(iter(results["action_error_at_offsets"].values()))
+    lines += ["", f"IPOPT, warm-started, in the same runs: {ipopt}. {timing[0]['machine']}. The J and action-error "
+              "cells of a 2-thread row are its 1-thread graph's (the same graph).", "",
+              f"Mean action error (% of half range, N = {results['offsets_at_horizon']}) with the problems moved along x:", "",
+              "| variant | " + " | ".join(f"{d:g} m" for d in offsets) + " |", "| --- |" + " --- |" * len(offsets)]
+    lines += [f"| {name} | " + " | ".join(f"{100 * e:.2f}" for e in by_offset.values()) + " |"
+              for name, by_offset in results["action_error_at_offsets"].items()]
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":
