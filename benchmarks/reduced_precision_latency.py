@@ -129,13 +129,15 @@ def main() -> None:
     one_thread = {name.split()[0]: ctrl for name, ctrl in built.items() if name.endswith(" 1t")}
 
     problems = sample_problems(plant, controller.n_max, args.horizons, count=args.problems, seed=0)
-    action_error = {name: {n: error(ctrl, one_thread["fp32"], *problems[n], plant) for n in args.horizons}
-                    for name, ctrl in one_thread.items()}
     # The sampled problems lie within a metre of the origin; a car is anywhere. The same problems
     # moved along x (state px and every reference row's x) show precision lost on raw positions.
     longest = max(args.horizons)
-    at_offsets = {name: {d: error(ctrl, one_thread["fp32"], *moved(*problems[longest], d), plant)["mean_rel_half_range"]
-                         for d in args.offsets} for name, ctrl in one_thread.items()}
+    checks = {**{n: problems[n] for n in args.horizons}, **{("x", d): moved(*problems[longest], d) for d in args.offsets}}
+    float32 = {key: actions(one_thread["fp32"], *pair) for key, pair in checks.items()}
+    errors = {name: {key: error(actions(ctrl, *checks[key]), float32[key], plant) for key in checks}
+              for name, ctrl in one_thread.items()}
+    action_error = {name: {n: e[n] for n in args.horizons} for name, e in errors.items()}
+    at_offsets = {name: {d: e[("x", d)]["mean_rel_half_range"] for d in args.offsets} for name, e in errors.items()}
     metrics, _ = run_closed_loop(plant, one_thread, ["sine", "dlc"], args.horizons, progress=False)
     closed = {name: {path: {n: m["J"] for n, m in runs.items()} for path, runs in by_path.items()}
               for name, by_path in metrics.items()}
@@ -150,11 +152,12 @@ def main() -> None:
     print(text)
 
 
-def error(ctrl, reference_ctrl, states, references, plant) -> dict:
-    """Largest and mean |action difference| of ``ctrl`` from ``reference_ctrl`` (the mean in
-    units of each input's half range)."""
-    got = np.stack([ctrl(s, r) for s, r in zip(states, references)])
-    want = np.stack([reference_ctrl(s, r) for s, r in zip(states, references)])
+def actions(ctrl, states, references) -> np.ndarray:
+    return np.stack([ctrl(s, r) for s, r in zip(states, references)])
+
+
+def error(got: np.ndarray, want: np.ndarray, plant) -> dict:
+    """Largest and mean |action difference| (the mean in units of each input's half range)."""
     scale = (np.asarray(plant.u_high) - np.asarray(plant.u_low)) / 2
     return {"max_abs": float(np.abs(got - want).max()), "mean_rel_half_range": float((np.abs(got - want) / scale).mean())}
 

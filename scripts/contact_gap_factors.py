@@ -14,16 +14,16 @@ from __future__ import annotations
 
 import argparse
 
-from transmpc_mjx.cli.eval import load_learned
+from transmpc_mjx.cli.eval import host_step, load_learned
 from transmpc_mjx.evaluation.closed_loop_study import run_closed_loop
 from transmpc_mjx.plants import contact, mjx_robots, vehicle
 from transmpc_mjx.plants.base import compose
 
 PHYSICS = {
-    "MJX (as trained on)": (lambda: mjx_robots.vehicle_model(), False),
-    "MJX with the steering drag": (lambda: mjx_robots.vehicle_model(steering_drag=True), False),
-    "contact twin": (lambda: contact.vehicle_model(), True),
-    "contact twin, drive torque for the wheels' spin too": (lambda: contact.vehicle_model(drive_spin_inertia=True), True),
+    "MJX (as trained on)": lambda: mjx_robots.vehicle_model(),
+    "MJX with the steering drag": lambda: mjx_robots.vehicle_model(steering_drag=True),
+    "contact twin": lambda: contact.vehicle_model(),
+    "contact twin, drive torque for the wheels' spin too": lambda: contact.vehicle_model(drive_spin_inertia=True),
 }
 
 
@@ -37,10 +37,10 @@ def main() -> None:
     reference, *others = controllers
     print("| physics | path | N | J " + reference + " | " + " | ".join(f"J {name} (ratio)" for name in others) + " |")
     print("|" + " --- |" * (4 + len(others)))
-    for label, (build, on_host) in PHYSICS.items():
+    for label, build in PHYSICS.items():
         plant = compose(build(), vehicle.make_task())
-        metrics, _ = run_closed_loop(plant, controllers, args.paths, args.horizons,
-                                     step_fn=plant.step if on_host else None, progress=False)
+        metrics, _ = run_closed_loop(plant, controllers, args.paths, args.horizons, step_fn=host_step(plant),
+                                     progress=False)
         for path in args.paths:
             for n in args.horizons:
                 base = metrics[reference][path][n]["J"]

@@ -12,10 +12,9 @@ it can be wrong on another.
 from __future__ import annotations
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
-from transmpc_mjx.cli.eval import _named_plant
+from transmpc_mjx.cli.eval import _named_plant, host_step
 from transmpc_mjx.plants.vehicle import T
 
 PLANTS = ("vehicle", "vehicle:mjx", "vehicle:contact")
@@ -33,12 +32,11 @@ def inputs() -> np.ndarray:
 def drive(name: str) -> np.ndarray:
     """Observed states (STEPS + 1, 6) of plant ``name`` under :func:`inputs`."""
     plant = _named_plant(name)
-    on_host = plant.dynamics_kind == "contact"
-    step = plant.step if on_host else jax.jit(plant.step)
-    x = plant.embed(START if on_host else jnp.asarray(START))
+    step = host_step(plant) or jax.jit(plant.step)
+    x = plant.embed(START)
     states = [START]
     for u in inputs():
-        x = step(x, u if on_host else jnp.asarray(u))
+        x = step(x, u)
         states.append(np.asarray(plant.observe(x), float))
     return np.stack(states)
 

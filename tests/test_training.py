@@ -220,11 +220,11 @@ def test_resume_keeps_a_best_policy_it_reached_and_an_interrupted_swap_is_undone
     best = tmp_path / "best"
     best.mkdir()
     (best / "best.json").write_text(json.dumps({"step": 50, "val_score": 0.5}))
-    assert run_folder.best_score(tmp_path, restored_step=100) == 0.5 and best.is_dir()
+    assert run_folder.truncate_best(tmp_path, 100) == 0.5 and best.is_dir()
     best.rename(tmp_path / ".best.old")  # killed between the two renames of a replacement
     run_folder.recover_swaps(tmp_path)
-    assert run_folder.best_score(tmp_path, restored_step=50) == 0.5
-    assert run_folder.best_score(tmp_path, restored_step=40) == float("inf") and not best.exists()
+    assert run_folder.truncate_best(tmp_path, 50) == 0.5
+    assert run_folder.truncate_best(tmp_path, 40) == float("inf") and not best.exists()
 
 
 def test_the_validation_score_leaves_short_horizons_out():

@@ -148,10 +148,10 @@ IDENTITY_OPERAND = {"Add": (0.0, (0, 1)), "Sub": (0.0, (1,)), "Mul": (1.0, (0, 1
 
 def _binary(g, eqn, a, op):
     out = eqn.outvars[0].aval
-    sides = [i for i, v in enumerate(a) if isinstance(v, Tensor)]
-    if len(sides) != 1 or tuple(a[sides[0]].shape) != tuple(out.shape) or a[sides[0]].dtype != out.dtype:
+    tensors = [i for i, v in enumerate(a) if isinstance(v, Tensor)]
+    if len(tensors) != 1 or tuple(a[tensors[0]].shape) != tuple(out.shape) or a[tensors[0]].dtype != out.dtype:
         return g.op(op, *a)  # two tensors, or the constant widens or casts the tensor
-    tensor_side = sides[0]
+    tensor_side = tensors[0]
     x, constant = a[tensor_side], np.asarray(a[1 - tensor_side])
     neutral, sides = IDENTITY_OPERAND.get(op, (None, ()))
     if 1 - tensor_side in sides and np.all(constant == neutral):

@@ -20,7 +20,7 @@ import jax
 import orbax.checkpoint as ocp
 
 from transmpc_mjx.training.run_folder import (BEST_DIR, BEST_FILE, CONFIG_FILE, POLICY_DIR, STATE_DIR,  # noqa: F401
-                                              load_config)
+                                              load_config, swap_siblings)
 
 # orbax's metadata files, JSON; array data lives in OCDBT files (manifest.ocdbt, d/).
 POLICY_METADATA = ("_METADATA", "_sharding")
@@ -71,7 +71,7 @@ def _write_params(folder: Path, params) -> None:
 def _replace_folder(target: Path, write) -> None:
     """``write(staging)`` into a temporary sibling of ``target``, then swap it in by renames, so
     a killed run leaves either the old folder or the new one, never half of one."""
-    staging, old = target.with_name(f".{target.name}.tmp"), target.with_name(f".{target.name}.old")
+    staging, old = swap_siblings(target)
     shutil.rmtree(staging, ignore_errors=True)
     write(staging)
     shutil.rmtree(old, ignore_errors=True)

@@ -85,7 +85,7 @@ def train(config: TrainConfig, run_dir: str | Path | None = None, resume: bool =
     metrics: list[dict] = []
     out_of_time = False
     best = None if run_dir is None else BestPolicy(run_dir, config, score_description(trainer.validation),
-                                                   run_folder.best_score(run_dir, int(state.step)))
+                                                   run_folder.truncate_best(run_dir, int(state.step)))
     if int(state.step) == 0:
         initial = {"step": 0, **{k: float(v) for k, v in jax.device_get(jax.jit(trainer.evaluate)(state.average)).items()}}
         metrics.append(initial)

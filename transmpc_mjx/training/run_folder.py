@@ -27,8 +27,15 @@ from transmpc_mjx.training.config import TrainConfig
 CONFIG_FILE, LOG_FILE, POLICY_DIR, STATE_DIR = "config.json", "log.jsonl", "policy", "train_state"
 INIT_FILE = "init_from.json"  # which policy a fine-tuned run started from (TrainConfig.init_from)
 BEST_DIR, BEST_FILE = "best", "best.json"  # the policy chosen by the validation score, and why
+
+
+def swap_siblings(target: Path) -> tuple[Path, Path]:
+    """(staging, old): the temporary folders beside ``target`` while it is replaced."""
+    return target.with_name(f".{target.name}.tmp"), target.with_name(f".{target.name}.old")
+
+
 RUN_ENTRIES = (CONFIG_FILE, LOG_FILE, POLICY_DIR, STATE_DIR, INIT_FILE, BEST_DIR,
-               *(f".{folder}.{suffix}" for folder in (POLICY_DIR, BEST_DIR) for suffix in ("tmp", "old")))
+               *(sibling.name for folder in (POLICY_DIR, BEST_DIR) for sibling in swap_siblings(Path(folder))))
 
 
 # ----------------------------------------------------------------------------------- text files
@@ -80,17 +87,15 @@ def truncate_log(run_dir: Path, step: int) -> None:
         write_text_atomic(path, "".join(line + "\n" for line in kept))
 
 
-def best_score(run_dir: Path, restored_step: int) -> float:
-    """The validation score of the policy in ``run_dir/best`` (infinity if there is none).
-
-    A ``best/`` from an iteration after ``restored_step`` (written after the last checkpoint of a
-    killed run) is deleted: the resumed run repeats those iterations and chooses again.
-    """
+def truncate_best(run_dir: Path, step: int) -> float:
+    """Drop ``run_dir/best`` if it is from an iteration after ``step`` (as :func:`truncate_log`
+    drops log lines: a resumed run repeats those iterations and chooses again); the validation
+    score of the ``best/`` left, infinity if none is."""
     folder = Path(run_dir) / BEST_DIR
     if not (folder / BEST_FILE).is_file():
         return float("inf")
     chosen = json.loads((folder / BEST_FILE).read_text())
-    if chosen["step"] > restored_step:
+    if chosen["step"] > step:
         shutil.rmtree(folder)
         return float("inf")
     return chosen["val_score"]
@@ -100,7 +105,8 @@ def recover_swaps(run_dir: Path) -> None:
     """Put back ``policy/`` or ``best/`` where a run was killed between the two renames that
     replace it (``checkpoint._replace_folder``): the old folder is then still beside it."""
     for name in (POLICY_DIR, BEST_DIR):
-        target, old = Path(run_dir) / name, Path(run_dir) / f".{name}.old"
+        target = Path(run_dir) / name
+        old = swap_siblings(target)[1]
         if old.is_dir() and not target.exists():
             os.replace(old, target)
 
