@@ -89,24 +89,32 @@ class OpenVinoGraph:
         return self.request.get_output_tensor(0).data.astype(float)
 
 
+def runtime_settings(variant: str, threads: list[int]) -> list[tuple[int, bool]]:
+    """``(threads, spinning)`` pairs a variant is timed with: each thread count, and with more
+    than one thread ONNX Runtime's pool both sleeping and spinning (OpenVINO has no such switch)."""
+    can_spin = not variant.startswith("ov-")
+    return [(count, spin) for count in threads for spin in ([False, True] if count > 1 and can_spin else [False])]
+
+
+def graph_runner(controller, variant: str, count: int, spin: bool, n: int, data: bytes):
+    """One serialised per-N graph as a callable of (state, reference), on the variant's runtime."""
+    meta = sidecar(controller, data, [n], True, "fused", None, controller.name)
+    if variant.startswith("ov-"):
+        return OpenVinoGraph(data, meta, variant[len("ov-"):], count)
+    return transmpc_onnx.Graph(data, meta, spinning(count) if spin else transmpc_onnx.session_options(count))
+
+
 def controllers(controller, horizons, variants, threads):
     """``{"<variant> <threads>t[ spin]": OnnxController}``, one fixed-shape graph per horizon."""
-    plant, policy, params = controller.plant, controller.policy, controller.params
-    models = {n: policy_model(policy, params, horizon=n) for n in horizons}
+    models = {n: policy_model(controller.policy, controller.params, horizon=n) for n in horizons}
     built = {}
     for variant in variants:
-        on_openvino = variant.startswith("ov-")
-        graphs = {n: quantised(model, "fp32" if on_openvino else variant) for n, model in models.items()}
-        for count in threads:
-            for spin in ([False, True] if count > 1 and not on_openvino else [False]):
-                def graph(n, data):
-                    meta = sidecar(controller, data, [n], True, "fused", None, controller.name)
-                    if on_openvino:
-                        return OpenVinoGraph(data, meta, variant[len("ov-"):], count)
-                    return transmpc_onnx.Graph(data, meta, spinning(count) if spin else transmpc_onnx.session_options(count))
-                name = f"{variant} {count}t{' spin' if spin else ''}"
-                built[name] = transmpc_onnx.assemble([graph(n, data) for n, data in graphs.items()],
-                                                     check=package_checks(plant), plant=plant)
+        # OpenVINO takes the float32 graph and lowers its precision itself
+        graphs = {n: quantised(model, "fp32" if variant.startswith("ov-") else variant) for n, model in models.items()}
+        for count, spin in runtime_settings(variant, threads):
+            runners = [graph_runner(controller, variant, count, spin, n, data) for n, data in graphs.items()]
+            built[f"{variant} {count}t{' spin' if spin else ''}"] = transmpc_onnx.assemble(
+                runners, check=package_checks(controller.plant), plant=controller.plant)
     return built
 
 

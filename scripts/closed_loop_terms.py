@@ -19,18 +19,16 @@ from transmpc_mjx.evaluation.closed_loop_study import run_closed_loop
 from transmpc_mjx.mpc import ipopt_for
 from transmpc_mjx.plants import vehicle
 
-TERMS = ("px", "py", "phi", "vx", "vy", "w", "ax", "delta")
+TERMS = vehicle.COST_TERMS
 
 
 def term_sums(trajectory) -> dict:
     """Each weighted term of the vehicle's stage cost summed over the run, and the mean lag [m]."""
     xs, us, refs = trajectory.states[1:], trajectory.actions, trajectory.reference[1:]
-    tracking = [w * (xs[:, i] - refs[:, i]) ** 2 for i, w in enumerate(vehicle.STATE_WEIGHTS)]
-    rest = [vehicle.VY_WEIGHT * xs[:, 4] ** 2, vehicle.W_WEIGHT * xs[:, 5] ** 2,
-            *(w * us[:, j] ** 2 for j, w in enumerate(vehicle.U_WEIGHTS))]
+    terms = vehicle.stage_cost_terms(xs.T, refs.T, us.T)  # each a (steps,) array
     heading = refs[:, 2]
     along = (xs[:, 0] - refs[:, 0]) * np.cos(heading) + (xs[:, 1] - refs[:, 1]) * np.sin(heading)
-    return {**{t: float(v.sum()) for t, v in zip(TERMS, tracking + rest)}, "lag": float(-along.mean())}
+    return {**{t: float(v.sum()) for t, v in zip(TERMS, terms)}, "lag": float(-along.mean())}
 
 
 def main() -> None:

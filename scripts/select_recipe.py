@@ -22,8 +22,6 @@ import re
 import time
 from pathlib import Path
 
-from transmpc_mjx.training.validation import SCORE_MIN_HORIZON
-
 
 def ablation_runs(jobs: Path, prefix: str) -> list[str]:
     names = [line.split()[1] for line in jobs.read_text().splitlines() if line.strip() and not line.startswith("#")]
@@ -34,18 +32,10 @@ def finished(runs: Path, name: str) -> bool:
     return (runs / name / "train.txt").is_file() or (runs / f"{name}.skipped").is_file()
 
 
-IPOPT_J = Path(__file__).resolve().parents[1] / "transmpc_mjx" / "data" / "validation_ipopt.json"
-
-
-def worst_long(record: dict, plant: str) -> float:
-    """The record's ``val_score`` (training logs it); for logs written before it existed, the
-    same from the logged J: the largest J / IPOPT's J over the validation runs at N >= 10."""
-    if "val_score" in record:
-        return record["val_score"]
-    reference = json.loads(IPOPT_J.read_text())[plant]["J"]
-    ratios = [value / reference[path][n] for key, value in record.items() if key.startswith("val_J/")
-              for path, n in [key[len("val_J/"):].rsplit("/N", 1)] if int(n) >= SCORE_MIN_HORIZON]
-    return max(ratios) if ratios else math.inf
+def worst_long(record: dict) -> float:
+    """The record's ``val_score``: the largest J / IPOPT's J over the validation runs at N >= 10
+    (training logs it; infinity where it does not)."""
+    return record.get("val_score", math.inf)
 
 
 def run_score(run: Path, score: str = "mean") -> tuple[float, dict]:
@@ -55,7 +45,7 @@ def run_score(run: Path, score: str = "mean") -> tuple[float, dict]:
         last = json.loads((run / "log.jsonl").read_text().splitlines()[-1])
     except (OSError, IndexError, ValueError):
         return math.inf, {}
-    ratio = last.get("val_ratio", math.inf) if score == "mean" else worst_long(last, config["plant"])
+    ratio = last.get("val_ratio", math.inf) if score == "mean" else worst_long(last)
     if last.get("stopped_early") or last.get("step") != config.get("steps") or not math.isfinite(ratio):
         return math.inf, config
     return ratio, config

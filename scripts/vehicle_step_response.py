@@ -14,7 +14,7 @@ from __future__ import annotations
 import jax
 import numpy as np
 
-from transmpc_mjx.cli.eval import _named_plant, host_step
+from transmpc_mjx.cli.eval import named_plant, host_step
 from transmpc_mjx.plants.vehicle import T
 
 PLANTS = ("vehicle", "vehicle:mjx", "vehicle:contact")
@@ -31,7 +31,7 @@ def inputs() -> np.ndarray:
 
 def drive(name: str) -> np.ndarray:
     """Observed states (STEPS + 1, 6) of plant ``name`` under :func:`inputs`."""
-    plant = _named_plant(name)
+    plant = named_plant(name)
     step = host_step(plant) or jax.jit(plant.step)
     x = plant.embed(START)
     states = [START]

@@ -76,7 +76,9 @@ def load_learned(specs, backend: str = "jax") -> dict:
 
 
 @functools.cache
-def _named_plant(name: str):
+def named_plant(name: str):
+    """The plant a name resolves to (``plants.resolve``), one object per name per invocation of
+    :func:`main` (the cache is cleared around it)."""
     from transmpc_mjx.plants import resolve
 
     return resolve(name)
@@ -97,11 +99,11 @@ def resolve_plant(name: str | None, learned: dict, contact_ok: bool = False):
     if name is not None:
         if parse(name).kind == "contact" and not contact_ok:
             raise ValueError(f"plant {name!r}: contact twins are supported by the closed-loop and obstacles studies only")
-        plant = _named_plant(name)
+        plant = named_plant(name)
     elif learned:
         plant = next(iter(learned.values())).plant
     else:
-        plant = _named_plant("vehicle")
+        plant = named_plant("vehicle")
     for controller_name, controller in learned.items():
         if controller.plant.name != plant.name:
             raise ValueError(f"checkpoint {controller_name!r} controls plant {controller.plant.name!r}, "
@@ -379,14 +381,14 @@ def main(argv=None, prog: str = "transmpc-eval") -> int:
     out = getattr(args, "out", None) or Path("runs/eval") / args.command
     from transmpc_mjx.mpc import IpoptFailure
 
-    _named_plant.cache_clear()  # plants are shared within one invocation, not between calls in one process
+    named_plant.cache_clear()  # plants are shared within one invocation, not between calls in one process
     try:
         text = SUBCOMMANDS[args.command].run(args, out)
     except (ValueError, IpoptFailure) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     finally:
-        _named_plant.cache_clear()  # and not kept alive after it
+        named_plant.cache_clear()  # and not kept alive after it
     print(text)
     if SUBCOMMANDS[args.command].writes:
         print(f"\nwritten to {out}/")

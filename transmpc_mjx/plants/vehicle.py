@@ -42,12 +42,22 @@ def dynamics(x, u, ops):
                       vx + T * ax, vy_next, w_next])
 
 
+COST_TERMS = ("px", "py", "phi", "vx", "vy", "w", "ax", "delta")
+
+
+def stage_cost_terms(x_next, r, u) -> tuple:
+    """The weighted terms of l(x_{i+1}, r_{t+i+1}, u_i), in :data:`COST_TERMS` order: the tracking
+    errors of px, py, phi and vx, the damping of vy and w, and the two inputs."""
+    tracking = tuple(wt * (x_next[i] - r[i]) ** 2 for i, wt in enumerate(STATE_WEIGHTS))
+    return (*tracking, VY_WEIGHT * x_next[4] ** 2, W_WEIGHT * x_next[5] ** 2,
+            U_WEIGHTS[0] * u[0] ** 2, U_WEIGHTS[1] * u[1] ** 2)
+
+
 def stage_cost(x_next, r, u, ops):
-    """l(x_{i+1}, r_{t+i+1}, u_i) (``ops`` unused: the cost is polynomial)."""
+    """l(x_{i+1}, r_{t+i+1}, u_i), the sum of :func:`stage_cost_terms` (``ops`` unused: the cost is
+    polynomial)."""
     del ops
-    tracking = sum(wt * (x_next[i] - r[i]) ** 2 for i, wt in enumerate(STATE_WEIGHTS))
-    return (tracking + VY_WEIGHT * x_next[4] ** 2 + W_WEIGHT * x_next[5] ** 2
-            + U_WEIGHTS[0] * u[0] ** 2 + U_WEIGHTS[1] * u[1] ** 2)
+    return sum(stage_cost_terms(x_next, r, u))
 
 
 STATE_FEATURE_SCALE, STATE_FEATURE_OFFSET = np.array([5.0, 0.5, 0.5]), np.array([1.0, 0.0, 0.0])
