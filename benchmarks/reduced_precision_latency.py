@@ -89,18 +89,24 @@ class OpenVinoGraph:
         return self.request.get_output_tensor(0).data.astype(float)
 
 
+def openvino_precision(variant: str) -> str | None:
+    """The inference precision of an OpenVINO variant (``ov-bf16``: ``bf16``); None for ONNX Runtime's."""
+    return variant[len("ov-"):] if variant.startswith("ov-") else None
+
+
 def runtime_settings(variant: str, threads: list[int]) -> list[tuple[int, bool]]:
     """``(threads, spinning)`` pairs a variant is timed with: each thread count, and with more
     than one thread ONNX Runtime's pool both sleeping and spinning (OpenVINO has no such switch)."""
-    can_spin = not variant.startswith("ov-")
+    can_spin = openvino_precision(variant) is None
     return [(count, spin) for count in threads for spin in ([False, True] if count > 1 and can_spin else [False])]
 
 
 def graph_runner(controller, variant: str, count: int, spin: bool, n: int, data: bytes):
     """One serialised per-N graph as a callable of (state, reference), on the variant's runtime."""
     meta = sidecar(controller, data, [n], True, "fused", None, controller.name)
-    if variant.startswith("ov-"):
-        return OpenVinoGraph(data, meta, variant[len("ov-"):], count)
+    precision = openvino_precision(variant)
+    if precision is not None:
+        return OpenVinoGraph(data, meta, precision, count)
     return transmpc_onnx.Graph(data, meta, spinning(count) if spin else transmpc_onnx.session_options(count))
 
 
@@ -110,7 +116,7 @@ def controllers(controller, horizons, variants, threads):
     built = {}
     for variant in variants:
         # OpenVINO takes the float32 graph and lowers its precision itself
-        graphs = {n: quantised(model, "fp32" if variant.startswith("ov-") else variant) for n, model in models.items()}
+        graphs = {n: quantised(model, "fp32" if openvino_precision(variant) else variant) for n, model in models.items()}
         for count, spin in runtime_settings(variant, threads):
             runners = [graph_runner(controller, variant, count, spin, n, data) for n, data in graphs.items()]
             built[f"{variant} {count}t{' spin' if spin else ''}"] = transmpc_onnx.assemble(

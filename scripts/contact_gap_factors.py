@@ -13,6 +13,7 @@ reference start, as ``python -m eval closed-loop``).
 from __future__ import annotations
 
 import argparse
+import functools
 
 from transmpc_mjx.cli.eval import host_step, load_learned
 from transmpc_mjx.evaluation.closed_loop_study import run_closed_loop
@@ -20,10 +21,10 @@ from transmpc_mjx.plants import contact, mjx_robots, vehicle
 from transmpc_mjx.plants.base import compose
 
 PHYSICS = {
-    "MJX (as trained on)": lambda: mjx_robots.vehicle_model(),
-    "MJX with the steering drag": lambda: mjx_robots.vehicle_model(steering_drag=True),
-    "contact twin": lambda: contact.vehicle_model(),
-    "contact twin, drive torque for the wheels' spin too": lambda: contact.vehicle_model(drive_spin_inertia=True),
+    "MJX (as trained on)": mjx_robots.vehicle_model,
+    "MJX with the steering drag": functools.partial(mjx_robots.vehicle_model, steering_drag=True),
+    "contact twin": contact.vehicle_model,
+    "contact twin, drive torque for the wheels' spin too": functools.partial(contact.vehicle_model, drive_spin_inertia=True),
 }
 
 

@@ -32,12 +32,6 @@ def finished(runs: Path, name: str) -> bool:
     return (runs / name / "train.txt").is_file() or (runs / f"{name}.skipped").is_file()
 
 
-def worst_long(record: dict) -> float:
-    """The record's ``val_score``: the largest J / IPOPT's J over the validation runs at N >= 10
-    (training logs it; infinity where it does not)."""
-    return record.get("val_score", math.inf)
-
-
 def run_score(run: Path, score: str = "mean") -> tuple[float, dict]:
     """``(score of the last log line, config)``; infinity if the run did not finish."""
     try:
@@ -45,7 +39,7 @@ def run_score(run: Path, score: str = "mean") -> tuple[float, dict]:
         last = json.loads((run / "log.jsonl").read_text().splitlines()[-1])
     except (OSError, IndexError, ValueError):
         return math.inf, {}
-    ratio = last.get("val_ratio", math.inf) if score == "mean" else worst_long(last)
+    ratio = last.get("val_ratio" if score == "mean" else "val_score", math.inf)  # val_score: worst at N >= 10
     if last.get("stopped_early") or last.get("step") != config.get("steps") or not math.isfinite(ratio):
         return math.inf, config
     return ratio, config

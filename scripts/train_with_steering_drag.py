@@ -20,9 +20,11 @@ from transmpc_mjx.plants import compose, mjx_robots, register_plant, vehicle
 
 
 def main(argv: list[str]) -> int:
+    if "--out" not in argv[:-1]:
+        raise SystemExit("give --out RUN: the run folder gets model_variant.txt beside its config")
+    out = Path(argv[argv.index("--out") + 1])
     register_plant("vehicle", "mjx", lambda: compose(mjx_robots.vehicle_model(steering_drag=True), vehicle.make_task()))
     code = train.main(argv)
-    out = Path(argv[argv.index("--out") + 1])
     if code == 0:
         (out / "model_variant.txt").write_text("vehicle:mjx with steering_drag=True (scripts/train_with_steering_drag.py)\n")
     return code

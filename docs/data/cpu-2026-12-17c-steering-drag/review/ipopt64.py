@@ -13,8 +13,8 @@ terms = np.zeros(8); fails = 0
 for k in range(K):
     try:
         u = np.asarray(c(x, table[k + 1:k + 1 + n]), float)[0]
-    except Exception as e:
-        fails += 1; u = np.asarray(e.stats.get("x", [0, 0]) if hasattr(e, "stats") and False else last, float)
+    except Exception:
+        fails += 1; u = last  # an unsolved step repeats the last action
     last = u
     s = step(s, u); x = np.asarray(plant.observe(s), float)
     terms += np.array([float(v) for v in vehicle.stage_cost_terms(x, table[k + 1], u)])
