@@ -93,20 +93,25 @@ def test_cli_accuracy(tiny_run, tmp_path, capsys):
 
 
 def test_cli_closed_loop_with_csv_and_ipopt(tiny_run, tmp_path, capsys):
+    """Also: the tiny controller refined by Gauss-Newton steps drives IPOPT's closed loop."""
     run_dir, _ = tiny_run
     csv_path = tmp_path / "bend.csv"
     t = np.arange(0, 12.0, 0.5)
     csv_path.write_text("t,x,y\n" + "\n".join(f"{a},{5 * a},{0.02 * (5 * a) ** 2 / 10}" for a in t) + "\n")
     code, out, _ = run_cli(capsys, "closed-loop", "--checkpoint", run_dir, "--ipopt", "--paths", "dlc", csv_path,
-                           "--horizons", 3, 6, "--steps", 15, "--out", tmp_path)
+                           "--horizons", 3, 6, "--steps", 15, "--refine-steps", 0, 3, "--out", tmp_path)
     assert code == 0, out
     metrics = json.loads((tmp_path / "closed_loop.json").read_text())
-    assert set(metrics) == {run_dir.name, "ipopt"}
+    refined = run_dir.name + "+gn3"
+    assert set(metrics) == {run_dir.name, refined, "ipopt"}
+    for path in ("dlc", "bend"):
+        for n in ("3", "6"):
+            assert metrics[refined][path][n]["J"] == pytest.approx(metrics["ipopt"][path][n]["J"], rel=1e-3)
     assert set(metrics["ipopt"]) == {"dlc", "bend"} and set(metrics["ipopt"]["bend"]) == {"3", "6"}
     assert {"dy", "dist", "J", "C", "max_dy", "time_at_bounds"} <= set(metrics[run_dir.name]["dlc"]["6"])
     assert metrics["ipopt"]["bend"]["6"]["solver_failures"] == 0
     assert metrics["ipopt"]["bend"]["6"]["J"] < metrics[run_dir.name]["bend"]["6"]["J"]
-    assert len((tmp_path / "closed_loop.csv").read_text().splitlines()) == 1 + 2 * 2 * 2
+    assert len((tmp_path / "closed_loop.csv").read_text().splitlines()) == 1 + 3 * 2 * 2
     assert "J / J_ipopt" in (tmp_path / "closed_loop.md").read_text()
     assert (tmp_path / "closed_loop_bend.png").is_file()
 

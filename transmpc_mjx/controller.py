@@ -8,6 +8,7 @@ network per N, as MPC-MLP needs; see :mod:`transmpc_mjx.training.horizon_set`) l
 """
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import jax
@@ -143,12 +144,18 @@ class HorizonSet:
 LEARNED = (Controller, HorizonSet)
 
 
-def load_controller(path: str | Path, backend: str = "jax") -> Controller | HorizonSet:
+def load_controller(path: str | Path, backend: str = "jax", refine_steps: int = 0) -> Controller | HorizonSet:
     """The controller trained in run folder ``path`` (``checkpoints/<plant>-<policy>-<preset>``).
 
     ``backend="onnxruntime"``: the same controller run by ONNX Runtime, from a run folder or an
     ONNX export (``transmpc_mjx.deploy.runtime``).
+    ``refine_steps``: Gauss-Newton steps on the MPC problem after the network (``transmpc_mjx.refine``;
+    JAX backend only); the controller is then named ``<run>+gn<steps>``.
     """
+    if not isinstance(refine_steps, int) or refine_steps < 0:
+        raise ValueError(f"refine_steps must be a whole number >= 0, got {refine_steps!r}")
+    if refine_steps and backend != "jax":
+        raise ValueError(f"refine_steps runs in JAX: backend {backend!r} serves the network alone")
     if backend == "onnxruntime":
         from transmpc_mjx.deploy.runtime import load_onnx_controller
 
@@ -161,8 +168,9 @@ def load_controller(path: str | Path, backend: str = "jax") -> Controller | Hori
     if not path.is_dir():
         raise ValueError(f"checkpoint folder {path} does not exist")
     if (path / horizon_set.MANIFEST).is_file():
-        members = {n: load_controller(folder) for n, folder in horizon_set.member_folders(path).items()}
-        return HorizonSet(members, name=path.name)
+        members = {n: load_controller(folder, refine_steps=refine_steps)
+                   for n, folder in horizon_set.member_folders(path).items()}
+        return HorizonSet(members, name=refined_name(path.name, refine_steps))
     config = run_folder.load_config(path)
     try:
         plant = resolve(config.plant, config.dynamics)
@@ -170,4 +178,11 @@ def load_controller(path: str | Path, backend: str = "jax") -> Controller | Hori
         template = jax.eval_shape(policy.init, jax.random.PRNGKey(0))
     except Exception as error:  # an edited config: unknown names, or sizes Flax cannot build
         raise ValueError(f"{path / run_folder.CONFIG_FILE} does not describe a policy: {error}") from None
-    return Controller(policy, checkpoint.load_policy_params(path, template), name=path.name)
+    params = checkpoint.load_policy_params(path, template)
+    return Controller(dataclasses.replace(policy, refine_steps=refine_steps), params,
+                      name=refined_name(path.name, refine_steps))
+
+
+def refined_name(name: str, refine_steps: int) -> str:
+    """A controller's name with its Gauss-Newton steps: ``run`` or ``run+gn2``."""
+    return f"{name}+gn{refine_steps}" if refine_steps else name

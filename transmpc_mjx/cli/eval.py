@@ -57,9 +57,10 @@ positive_int = int_at_least(1)
 
 
 # ------------------------------------------------------------------------- controllers and plant
-def load_learned(specs, backend: str = "jax") -> dict:
+def load_learned(specs, backend: str = "jax", refine_steps=(0,)) -> dict:
     """Learned controllers by name from run folders (``ipopt`` entries are skipped), run by
-    ``backend`` ("jax" or "onnxruntime")."""
+    ``backend`` ("jax" or "onnxruntime"), each once per count of Gauss-Newton steps in
+    ``refine_steps`` (``run``, ``run+gn1``, ...)."""
     from transmpc_mjx import load_controller
 
     controllers = {}
@@ -68,10 +69,11 @@ def load_learned(specs, backend: str = "jax") -> dict:
             continue
         if not Path(spec).is_dir():
             raise ValueError(f"unknown controller {spec!r}: not a checkpoint folder and not {IPOPT!r}")
-        controller = load_controller(spec, backend=backend)
-        if controller.name in controllers:
-            raise ValueError(f"two checkpoints are both named {controller.name!r}: rename one run folder")
-        controllers[controller.name] = controller
+        for steps in dict.fromkeys(refine_steps):  # each count once
+            controller = load_controller(spec, backend=backend, refine_steps=steps)
+            if controller.name in controllers:
+                raise ValueError(f"two checkpoints are both named {controller.name!r}: rename one run folder")
+            controllers[controller.name] = controller
     return controllers
 
 
@@ -128,7 +130,7 @@ def host_step(plant):
 
 
 def _learned_or_fail(args) -> dict:
-    learned = load_learned(args.checkpoint)
+    learned = load_learned(args.checkpoint, refine_steps=args.refine_steps)
     if not learned:
         raise ValueError(f"{args.command} needs at least one --checkpoint run folder")
     return learned
@@ -161,7 +163,7 @@ def run_closed_loop(args, out: Path) -> str:
     from transmpc_mjx.evaluation.report import write_closed_loop
     from transmpc_mjx.mpc import ipopt_for
 
-    learned = load_learned(args.checkpoint, args.backend)
+    learned = load_learned(args.checkpoint, args.backend, args.refine_steps)
     plant, planner = resolve_plant(args.plant, learned, contact_ok=True)
     controllers = dict(learned)
     if args.ipopt or IPOPT in args.checkpoint:
@@ -181,7 +183,8 @@ def run_timing(args, out: Path) -> str:
     learned = {}
     for backend in args.backends:  # each checkpoint once per backend, in the same run as IPOPT
         suffix = "" if backend == "jax" else f" [{backend}]"
-        learned.update({name + suffix: c for name, c in load_learned(args.checkpoint, backend).items()})
+        steps = args.refine_steps if backend == "jax" else [0]  # the refinement runs in JAX
+        learned.update({name + suffix: c for name, c in load_learned(args.checkpoint, backend, steps).items()})
     if not learned:
         raise ValueError(f"{args.command} needs at least one --checkpoint run folder")
     plant, _ = resolve_plant(args.plant, learned)
@@ -235,6 +238,12 @@ def _timing_arguments(p):
                    help="time each checkpoint under these backends (e.g. jax onnxruntime)")
 
 
+def _refine_argument(p):
+    p.add_argument("--refine-steps", type=int_at_least(0), nargs="+", default=[0], metavar="K",
+                   help="Gauss-Newton steps on the MPC problem after each learned controller's network; "
+                        "several values evaluate each checkpoint once per value, named RUN+gnK (default: 0)")
+
+
 def _sweep_argument(p, flag="--horizons"):
     p.add_argument(flag, dest="sweep", type=positive_int, nargs="+",
                    help="horizons N of the accuracy and timing studies (default 1..N_max)")
@@ -249,7 +258,7 @@ def run_obstacles(args, out: Path) -> str:
     if args.plant:  # the study itself checks the checkpoints against the plant
         simulator, _ = resolve_plant(args.plant, {}, contact_ok=True)
         name = simulator.name
-    controllers = dict(load_learned(args.checkpoint))
+    controllers = dict(load_learned(args.checkpoint, refine_steps=args.refine_steps))
     if len(args.paths) != len(args.obstacles):
         raise ValueError(f"--paths and --obstacles pair up: got {len(args.paths)} path and "
                          f"{len(args.obstacles)} obstacle file(s)")
@@ -340,17 +349,17 @@ def run_plants(args, out: Path) -> str:
 
 SUBCOMMANDS: dict[str, Subcommand] = {
     "accuracy": Subcommand("open-loop accuracy against IPOPT (Fig. 5)",
-                           lambda p: (_sweep_argument(p), _accuracy_arguments(p)), run_accuracy),
-    "closed-loop": Subcommand("closed-loop tracking on paths (Tables II/III, Fig. 6)", _closed_loop_arguments,
-                              run_closed_loop),
+                           lambda p: (_sweep_argument(p), _accuracy_arguments(p), _refine_argument(p)), run_accuracy),
+    "closed-loop": Subcommand("closed-loop tracking on paths (Tables II/III, Fig. 6)",
+                              lambda p: (_closed_loop_arguments(p), _refine_argument(p)), run_closed_loop),
     "timing": Subcommand("time per control sequence against IPOPT (Fig. 7)",
-                         lambda p: (_sweep_argument(p), _timing_arguments(p)), run_timing),
+                         lambda p: (_sweep_argument(p), _timing_arguments(p), _refine_argument(p)), run_timing),
     "all": Subcommand("every study and a report folder",
                       lambda p: (_sweep_argument(p, "--sweep-horizons"), _accuracy_arguments(p),
-                                 _closed_loop_arguments(p), _timing_arguments(p)), run_all),
+                                 _closed_loop_arguments(p), _timing_arguments(p), _refine_argument(p)), run_all),
     "export": Subcommand("deployable StableHLO or ONNX artifacts of trained policies", _export_arguments, run_export),
     "obstacles": Subcommand("differential-drive obstacle avoidance against IPOPT (Fig. 9)",
-                            _obstacles_arguments, run_obstacles),
+                            lambda p: (_obstacles_arguments(p), _refine_argument(p)), run_obstacles),
     "plants": Subcommand("list every plant name (task and model)", lambda p: None, run_plants, writes=False),
 }
 

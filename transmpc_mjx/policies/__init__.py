@@ -21,6 +21,7 @@ import jax
 import jax.numpy as jnp
 
 from transmpc_mjx.plants.base import Plant
+from transmpc_mjx.refine import gauss_newton
 
 _BUILDERS: dict[str, Callable[..., Any]] = {}
 
@@ -55,6 +56,7 @@ class Policy:
     module: Any
     fixed_horizon: int | None = None  # set for architectures that only serve one N (MPC-MLP)
     mirrored: bool = False            # canonicalise under the plant's reflection (module docstring)
+    refine_steps: int = 0             # Gauss-Newton steps on V after the network (transmpc_mjx.refine)
 
     def init(self, key):
         x = jnp.zeros(self.plant.n_x)
@@ -63,6 +65,13 @@ class Policy:
 
     def apply(self, params, x, reference, horizon):
         """Actions (n_max, n_u) for policy state ``x`` and padded reference (n_max, n_ref)."""
+        actions = self._network(params, x, reference, horizon)
+        if not self.refine_steps:
+            return actions
+        return gauss_newton(self.plant, x, actions, reference, horizon, self.refine_steps)
+
+    def _network(self, params, x, reference, horizon):
+        """The network's plan (the mirror's canonicalisation included)."""
         state_features, reference_features = self.plant.features(x, reference)
         if not self.mirrored:
             return self.module.apply(params, state_features, reference_features, horizon)
