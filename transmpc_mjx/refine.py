@@ -20,7 +20,7 @@ from transmpc_mjx.cost import horizon_mask, rollout_cost
 from transmpc_mjx.plants.base import Plant
 
 STEP_LENGTHS = (1.0, 0.5, 0.25, 0.0)  # tried along each step; 0 keeps the plan if none lowers V
-QP_ITERATIONS = 4  # active-set iterations of each step's box-constrained subproblem
+QP_ITERATIONS = 6  # most active-set solves of each step's box-constrained subproblem
 RIDGE = 1e-6  # relative to the largest diagonal entry: keeps the solve defined where an input has no weight
 
 
@@ -75,22 +75,30 @@ def gauss_newton(plant: Plant, x, actions, reference, horizon, steps: int):
     return refined.reshape(n_max, n_u)
 
 
-def box_qp(hessian, gradient, lower, upper, real, iterations: int = QP_ITERATIONS):
+def box_qp(hessian, gradient, lower, upper, real, max_iterations: int = QP_ITERATIONS):
     """The step d minimising g d + d H d / 2 within lower <= d <= upper (lower <= 0 <= upper), by
-    active sets: each iteration holds the entries at a bound that the model's gradient pushes
-    outward (and the padding, ``~real``) and solves for the others, then clips to the box. From a
-    plan inside the box the first iteration is the free Newton step; the next ones let the entries
-    it pushed past a bound settle there (a clipped free step alone can fail to lower V, and stalls).
+    active sets: hold the entries at a bound that the model's gradient pushes outward (and the
+    padding, ``~real``), solve for the others, clip to the box, and repeat until the held set stops
+    changing (at most ``max_iterations`` solves; one where no new bound is reached). A clipped free
+    Newton step alone can fail to lower V near a bound, and stalls there.
     """
-    def iteration(d, _):
+    def held_at(d):
         model_gradient = gradient + hessian @ d
-        held = ((d <= lower) & (model_gradient > 0)) | ((d >= upper) & (model_gradient < 0)) | ~real
+        return ((d <= lower) & (model_gradient > 0)) | ((d >= upper) & (model_gradient < 0)) | ~real
+
+    def solve(state):
+        d, held, _, iteration = state
         free = ~held
         reduced = jnp.where(free[:, None] & free[None, :], hessian, 0.0)
         reduced = reduced + jnp.diag(jnp.where(free, RIDGE * jnp.max(jnp.abs(jnp.diag(hessian))), 1.0))
         right = -(gradient + hessian @ jnp.where(held, d, 0.0))
-        solved = jnp.linalg.solve(reduced, jnp.where(free, right, 0.0))
-        return jnp.clip(jnp.where(free, solved, d), lower, upper), None
+        d = jnp.clip(jnp.where(free, jnp.linalg.solve(reduced, jnp.where(free, right, 0.0)), d), lower, upper)
+        return d, held_at(d), held, iteration + 1
 
-    step, _ = jax.lax.scan(iteration, jnp.zeros_like(gradient), None, length=iterations)
+    def unsettled(state):
+        _, held, previous, iteration = state
+        return (iteration == 0) | (jnp.any(held != previous) & (iteration < max_iterations))
+
+    zero = jnp.zeros_like(gradient)
+    step, *_ = jax.lax.while_loop(unsettled, solve, (zero, held_at(zero), held_at(zero), 0))
     return step
