@@ -152,7 +152,7 @@ def load_controller(path: str | Path, backend: str = "jax", refine_steps: int = 
     ``refine_steps``: Gauss-Newton steps on the MPC problem after the network (``transmpc_mjx.refine``;
     JAX backend only); the controller is then named ``<run>+gn<steps>``.
     """
-    if not isinstance(refine_steps, int) or refine_steps < 0:
+    if isinstance(refine_steps, bool) or not isinstance(refine_steps, int) or refine_steps < 0:
         raise ValueError(f"refine_steps must be a whole number >= 0, got {refine_steps!r}")
     if refine_steps and backend != "jax":
         raise ValueError(f"refine_steps runs in JAX: backend {backend!r} serves the network alone")

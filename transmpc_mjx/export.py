@@ -61,6 +61,7 @@ def export_policy(source, out_file: str | Path, batch: bool = False,
         raise ValueError(f"{controller.name}: only a single-network controller can be exported "
                          f"(got {type(controller).__name__}; export one member's run folder)")
     policy, plant, n_max = controller.policy, controller.plant, controller.n_max
+    policy.require_network_only("the StableHLO export")
     params = jax.tree.map(jnp.asarray, controller.params)
 
     def actions(x, reference, horizon):

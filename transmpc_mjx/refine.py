@@ -1,15 +1,15 @@
 """Gauss-Newton refinement: a few steps on the MPC problem itself, started from the policy's plan.
 
-The learned plans cost within a fraction of a percent of the optimum V*, but V is nearly flat in
-some directions of the action sequence (the first steering angle above all), so a plan can be
-cheap and still differ from the optimum's first action by 1-2% of the input range. A control
-loop that needs the optimum's first action can spend a little run time on it: each step here
-linearises the rollout once (forward-mode Jacobian of the predicted states), forms the
-generalised Gauss-Newton matrix of V (the stage cost's own Hessian, shifted to be positive
-semi-definite, seen through that Jacobian), solves for a step on the inputs that are not held at
-their bound, and keeps the best of a few step lengths, the zero step included, so no step ever
-raises V. From a plan near the optimum the steps converge quickly (Newton-like); they plan on
-the controller's own model, as IPOPT would, whatever plant runs the loop.
+A learned plan costs little more than the optimum V*, but V is nearly flat in some directions of
+the action sequence (the first steering angle above all), so a cheap plan can still differ from
+the optimum's first action by 1-2% of the input range. A control loop that needs the optimum's
+first action can spend a little run time on it: each step here linearises the rollout once
+(forward-mode Jacobian of the predicted states), forms the generalised Gauss-Newton model of V
+(the stage cost's own gradient and Hessian, the Hessian shifted to be positive semi-definite,
+seen through that Jacobian), minimises the model within the input box by a primal active-set
+method, and keeps the best of a few step lengths, the zero step included, so no step ever raises
+V. From a plan near the optimum the steps converge quickly (Newton-like); they plan on the
+controller's own model, as IPOPT would, whatever plant runs the loop.
 """
 from __future__ import annotations
 
@@ -19,8 +19,8 @@ import jax.numpy as jnp
 from transmpc_mjx.cost import horizon_mask, rollout_cost
 from transmpc_mjx.plants.base import Plant
 
-STEP_LENGTHS = (1.0, 0.5, 0.25, 0.0)  # tried along each step; 0 keeps the plan if none lowers V
-QP_ITERATIONS = 6  # most active-set solves of each step's box-constrained subproblem
+STEP_LENGTHS = (1.0, 0.5, 0.25, 0.1)  # tried along each step, besides keeping the plan
+QP_ITERATIONS = 24  # most active-set iterations (one solve each) of a step's box-constrained model
 RIDGE = 1e-6  # relative to the largest diagonal entry: keeps the solve defined where an input has no weight
 
 
@@ -30,75 +30,91 @@ def gauss_newton(plant: Plant, x, actions, reference, horizon, steps: int):
     Args:
       plant: the model the plan is made on (the controller's own).
       x: policy state (n_x,); actions: (n_max, n_u) within the input box; reference: (n_max, n_ref)
-        padded; horizon: N (traced). Rows >= N are returned unchanged.
+        padded; horizon: N (traced). Rows >= N are returned as given.
     Returns:
-      (n_max, n_u) actions within the box, with V no higher than the given plan's.
+      (n_max, n_u) actions, rows < N within the box, with V no higher than the given plan's.
     """
     s0 = plant.embed(x)
     n_max, n_u = actions.shape
     low = jnp.broadcast_to(jnp.asarray(plant.u_low, actions.dtype), actions.shape).ravel()
     high = jnp.broadcast_to(jnp.asarray(plant.u_high, actions.dtype), actions.shape).ravel()
-    real = jnp.repeat(horizon_mask(horizon, n_max), n_u)
-
-    def rollout(u):
-        return rollout_cost(plant, s0, u.reshape(n_max, n_u), reference, horizon)
+    steps_real = horizon_mask(horizon, n_max)
+    real = jnp.repeat(steps_real, n_u)
+    reference = jnp.where(steps_real[:, None], reference, 0.0)  # padding rows may hold anything
 
     def cost(u):
-        return rollout(u)[0]
+        return rollout_cost(plant, s0, u.reshape(n_max, n_u), reference, horizon)[0]
 
-    def stage_hessians(states, u):
-        """Each step's stage-cost Hessian in (x_{k+1}, u_k), made positive semi-definite by the
-        least diagonal shift Gershgorin's theorem vouches for (none for a convex diagonal cost
-        like the vehicle's), zero on padding steps."""
-        def hessian(z, r):
-            return jax.hessian(lambda z: plant.jax_cost(z[:plant.n_x], r, z[plant.n_x:]))(z)
-        hessians = jax.vmap(hessian)(jnp.concatenate([states, u.reshape(n_max, n_u)], axis=1), reference)
-        diagonal = jnp.diagonal(hessians, axis1=1, axis2=2)
-        off_diagonal = jnp.abs(hessians).sum(axis=2) - jnp.abs(diagonal)
-        shift = jnp.maximum(off_diagonal - diagonal, 0.0)
-        psd = hessians + shift[:, :, None] * jnp.eye(hessians.shape[1], dtype=hessians.dtype)
-        return psd * horizon_mask(horizon, n_max)[:, None, None]
+    def stage_cost(z, r):
+        return plant.jax_cost(z[:plant.n_x], r, z[plant.n_x:])
 
     def step(u, _):
-        value, gradient = jax.value_and_grad(cost)(u)
-        sensitivity, states = jax.jacfwd(lambda u: (rollout(u)[1],) * 2, has_aux=True)(u)  # dx_{k+1}/dU
-        inputs = jnp.eye(u.size, dtype=u.dtype).reshape(n_max, n_u, u.size)      # u_k as a function of U
-        lifted = jnp.concatenate([sensitivity, inputs], axis=1)                  # (x_{k+1}, u_k) over U
-        hessian = jnp.einsum("kai,kab,kbj->ij", lifted, stage_hessians(states, u), lifted)
+        states_of = lambda u: (rollout_cost(plant, s0, u.reshape(n_max, n_u), reference, horizon)[1],) * 2
+        sensitivity, states = jax.jacfwd(states_of, has_aux=True)(u)            # dx_{k+1}/dU
+        inputs = jnp.eye(u.size, dtype=u.dtype).reshape(n_max, n_u, u.size)      # du_k/dU
+        lifted = jnp.concatenate([sensitivity, inputs], axis=1)                  # d(x_{k+1}, u_k)/dU
+        z = jnp.concatenate([states, jnp.where(steps_real[:, None], u.reshape(n_max, n_u), 0.0)], axis=1)
+        stage_gradients = jnp.where(steps_real[:, None], jax.vmap(jax.grad(stage_cost))(z, reference), 0.0)
+        gradient = jnp.einsum("kai,ka->i", lifted, stage_gradients)
+        hessian = jnp.einsum("kai,kab,kbj->ij", lifted, psd_stage_hessians(stage_cost, z, reference, steps_real),
+                             lifted)
         direction = box_qp(hessian, gradient, low - u, high - u, real)
-        candidates = jnp.stack([jnp.clip(u + a * direction, low, high) for a in STEP_LENGTHS])
+        direction = jnp.where(jnp.isfinite(direction), direction, 0.0)
+        candidates = jnp.stack([jnp.where(real, jnp.clip(u + a * direction, low, high), u) for a in STEP_LENGTHS])
         values = jax.vmap(cost)(candidates)
-        values = jnp.where(jnp.isfinite(values), values, jnp.inf).at[-1].set(value)
-        return candidates[jnp.argmin(values)], None
+        best = jnp.argmin(jnp.where(jnp.isfinite(values), values, jnp.inf))
+        return jnp.where(values[best] < cost(u), candidates[best], u), None
 
     refined, _ = jax.lax.scan(step, actions.ravel(), None, length=steps)
     return refined.reshape(n_max, n_u)
 
 
-def box_qp(hessian, gradient, lower, upper, real, max_iterations: int = QP_ITERATIONS):
-    """The step d minimising g d + d H d / 2 within lower <= d <= upper (lower <= 0 <= upper), by
-    active sets: hold the entries at a bound that the model's gradient pushes outward (and the
-    padding, ``~real``), solve for the others, clip to the box, and repeat until the held set stops
-    changing (at most ``max_iterations`` solves; one where no new bound is reached). A clipped free
-    Newton step alone can fail to lower V near a bound, and stalls there.
-    """
-    def held_at(d):
-        model_gradient = gradient + hessian @ d
-        return ((d <= lower) & (model_gradient > 0)) | ((d >= upper) & (model_gradient < 0)) | ~real
+def psd_stage_hessians(stage_cost, z, reference, steps_real):
+    """Each step's stage-cost Hessian in z = (x_{k+1}, u_k), made positive semi-definite by the
+    least diagonal shift Gershgorin's theorem vouches for (none for a convex diagonal cost like
+    the vehicle's; an obstacle penalty's negative curvature is removed), zero on padding steps."""
+    hessians = jax.vmap(jax.hessian(stage_cost))(z, reference)
+    diagonal = jnp.diagonal(hessians, axis1=1, axis2=2)
+    off_diagonal = jnp.abs(hessians).sum(axis=2) - jnp.abs(diagonal)
+    shifted = hessians + jnp.maximum(off_diagonal - diagonal, 0.0)[:, :, None] * jnp.eye(z.shape[1], dtype=z.dtype)
+    return jnp.where(steps_real[:, None, None], shifted, 0.0)
 
-    def solve(state):
+
+def box_qp(hessian, gradient, lower, upper, real, max_iterations: int = QP_ITERATIONS):
+    """The step d minimising q(d) = g d + d H d / 2 within lower <= d <= upper (lower <= 0 <= upper,
+    H positive semi-definite), by the primal active-set method: with the entries of the working set
+    held (at their bound; the padding, ``~real``, at zero), move towards the minimiser of q over the
+    others as far as the box allows; a bound that stops the move joins the set; at the minimiser,
+    the held entry whose multiplier says q falls by moving it inwards leaves the set, and the
+    method stops when none does. Every iteration is feasible and q never rises.
+    """
+    def held_at(d):  # at a bound that q's gradient pushes against
+        pushed = gradient + hessian @ d
+        return ((d <= lower) & (pushed > 0)) | ((d >= upper) & (pushed < 0)) | ~real
+
+    def iterate(state):
         d, held, _, iteration = state
         free = ~held
         reduced = jnp.where(free[:, None] & free[None, :], hessian, 0.0)
         reduced = reduced + jnp.diag(jnp.where(free, RIDGE * jnp.max(jnp.abs(jnp.diag(hessian))), 1.0))
         right = -(gradient + hessian @ jnp.where(held, d, 0.0))
-        d = jnp.clip(jnp.where(free, jnp.linalg.solve(reduced, jnp.where(free, right, 0.0)), d), lower, upper)
-        return d, held_at(d), held, iteration + 1
+        move = jnp.where(free, jnp.linalg.solve(reduced, jnp.where(free, right, 0.0)) - d, 0.0)
+        room = jnp.where(move > 0, upper - d, lower - d)
+        ratio = jnp.where(free & (move != 0), room / jnp.where(move != 0, move, 1.0), jnp.inf)
+        length = jnp.minimum(1.0, jnp.min(ratio))
+        blocked = free & (ratio <= length) & (length < 1.0)
+        d = jnp.clip(jnp.where(blocked, jnp.where(move > 0, upper, lower), d + length * move), lower, upper)
+        inward = gradient + hessian @ d  # at the minimiser: a held entry leaves if q falls moving it inwards
+        gain = jnp.where(held & real, jnp.where(d <= lower, -inward, inward), 0.0)
+        release = (length >= 1.0) & (jnp.max(gain) > 0)
+        leaving = release & (jnp.arange(d.size) == jnp.argmax(gain))
+        done = (length >= 1.0) & ~release
+        return d, (held | blocked) & ~leaving, done, iteration + 1
 
-    def unsettled(state):
-        _, held, previous, iteration = state
-        return (iteration == 0) | (jnp.any(held != previous) & (iteration < max_iterations))
+    def running(state):
+        _, _, done, iteration = state
+        return ~done & (iteration < max_iterations)
 
     zero = jnp.zeros_like(gradient)
-    step, *_ = jax.lax.while_loop(unsettled, solve, (zero, held_at(zero), held_at(zero), 0))
+    step, *_ = jax.lax.while_loop(running, iterate, (zero, held_at(zero), jnp.array(False), 0))
     return step

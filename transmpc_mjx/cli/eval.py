@@ -240,8 +240,9 @@ def _timing_arguments(p):
 
 def _refine_argument(p):
     p.add_argument("--refine-steps", type=int_at_least(0), nargs="+", default=[0], metavar="K",
-                   help="Gauss-Newton steps on the MPC problem after each learned controller's network; "
-                        "several values evaluate each checkpoint once per value, named RUN+gnK (default: 0)")
+                   help="Gauss-Newton steps on the MPC problem after each learned controller's network "
+                        "(JAX only: timing's onnxruntime rows stay the network alone); several values "
+                        "evaluate each checkpoint once per value, named RUN+gnK (default: 0)")
 
 
 def _sweep_argument(p, flag="--horizons"):

@@ -67,6 +67,7 @@ def graph_sizes(policy) -> dict:
 
 def policy_model(policy, params, horizon: int | None = None, attention: str = "fused") -> onnx.ModelProto:
     """The ONNX model of ``policy`` with ``params``: any N (``horizon=None``) or exactly ``horizon``."""
+    policy.require_network_only("the ONNX export")
     plant, g = policy.plant, Graph()
     state = Tensor("state", (plant.n_x,), np.dtype(np.float32))
     rows = "N" if horizon is None else horizon

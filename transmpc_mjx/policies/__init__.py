@@ -64,11 +64,18 @@ class Policy:
         return self.module.init(key, *self.plant.features(x, reference), self.n_max)
 
     def apply(self, params, x, reference, horizon):
-        """Actions (n_max, n_u) for policy state ``x`` and padded reference (n_max, n_ref)."""
+        """Actions (n_max, n_u) for policy state ``x`` and padded reference (n_max, n_ref): the
+        network's plan, followed by ``refine_steps`` Gauss-Newton steps on V where set."""
         actions = self._network(params, x, reference, horizon)
         if not self.refine_steps:
             return actions
         return gauss_newton(self.plant, x, actions, reference, horizon, self.refine_steps)
+
+    def require_network_only(self, purpose: str) -> None:
+        """Refuse a refined policy where only the network can go (the exporters)."""
+        if self.refine_steps:
+            raise ValueError(f"{purpose} takes the network alone: load the controller without refine_steps "
+                             f"(this one adds {self.refine_steps} Gauss-Newton step(s))")
 
     def _network(self, params, x, reference, horizon):
         """The network's plan (the mirror's canonicalisation included)."""
