@@ -51,10 +51,9 @@ def test_refinement_from_random_plans_reaches_the_optimum_keeps_the_box_and_igno
         np.testing.assert_allclose(after, v_star, rtol=1e-3)  # three steps from anywhere in the box: IPOPT's V*
         assert np.all(refined >= low - 1e-7) and np.all(refined <= high + 1e-7)
         np.testing.assert_array_equal(refined[:, horizon:], np.asarray(start)[:, horizon:])  # padding untouched
-        # other padding content (actions and reference rows after N) changes nothing before N
-        noise = jnp.asarray(rng.uniform(low, high, (6, N_MAX, plant.n_u)), jnp.float32)
+        # other padding content (NaN actions and reference rows after N) changes nothing before N
         mask = (jnp.arange(N_MAX) < horizon)[None, :, None]
-        other = refine(x, jnp.where(mask, start, noise), jnp.where(mask, r, jnp.nan), horizon)
+        other = refine(x, jnp.where(mask, start, jnp.nan), jnp.where(mask, r, jnp.nan), horizon)
         np.testing.assert_allclose(np.asarray(other)[:, :horizon], refined[:, :horizon], atol=1e-6)
 
 
@@ -102,35 +101,48 @@ def test_controller_with_refinement(tiny_run, tmp_path):
 
 
 def random_box_qp(rng, n):
-    """A badly scaled positive-definite model with a box around zero, some entries at a bound."""
+    """A badly scaled positive semi-definite model with a box around zero: some entries start at
+    their lower or upper bound, one is fixed (lower == upper == 0), one has no curvature."""
     basis = np.linalg.qr(rng.standard_normal((n, n)))[0]
     hessian = basis @ np.diag(10.0 ** rng.uniform(-2, 2, n)) @ basis.T
+    flat = rng.integers(n)
+    hessian[flat, :] = hessian[:, flat] = 0.0
     lower, upper = -rng.uniform(0, 1, n), rng.uniform(0, 1, n)
-    lower[rng.random(n) < 0.2] = 0.0  # the plan sits at its lower bound there
+    lower[rng.random(n) < 0.2] = 0.0
+    upper[rng.random(n) < 0.2] = 0.0
+    fixed = rng.integers(n)
+    lower[fixed] = upper[fixed] = 0.0
     return hessian, 3 * rng.standard_normal(n), lower, upper
 
 
 def test_box_qp_matches_a_reference_solver_and_never_raises_the_model():
     rng = np.random.default_rng(0)
-    solve = jax.jit(lambda H, g, lo, hi: box_qp(H, g, lo, hi, jnp.ones(g.shape, bool)))
     worse = 0
-    for _ in range(300):
-        hessian, gradient, lower, upper = random_box_qp(rng, 6)
-        with jax.enable_x64(True):
-            d = np.asarray(solve(*(jnp.asarray(a, jnp.float64) for a in (hessian, gradient, lower, upper))))
-        model = lambda d: gradient @ d + 0.5 * d @ hessian @ d
-        best = minimize(model, np.zeros(6), jac=lambda d: gradient + hessian @ d, method="L-BFGS-B",
-                        bounds=list(zip(lower, upper)), options={"ftol": 1e-15, "gtol": 1e-12})
-        assert np.all(d >= lower) and np.all(d <= upper)
-        assert model(d) <= 1e-12  # never above the zero step
-        worse += model(d) > best.fun + 1e-6 * (1 + abs(best.fun))
+    with jax.enable_x64(True):
+        solve = jax.jit(box_qp)
+        for _ in range(300):
+            hessian, gradient, lower, upper = random_box_qp(rng, 8)
+            real = rng.random(8) > 0.1  # padding entries stay at zero
+            d = np.asarray(solve(*(jnp.asarray(a, jnp.float64) for a in (hessian, gradient, lower, upper)),
+                                 jnp.asarray(real)))
+            ridged = hessian + refine.RIDGE * np.abs(np.diag(hessian)).max() * np.eye(8)  # the model box_qp solves
+            model = lambda d: gradient @ d + 0.5 * d @ ridged @ d
+            bounds = [(lo, hi) if keep else (0.0, 0.0) for lo, hi, keep in zip(lower, upper, real)]
+            best = minimize(model, np.zeros(8), jac=lambda d: gradient + ridged @ d, method="L-BFGS-B",
+                            bounds=bounds, options={"ftol": 1e-15, "gtol": 1e-12, "maxiter": 10000})
+            assert np.all(d >= lower) and np.all(d <= upper) and np.all(d[~real] == 0)
+            assert model(d) <= 0.0  # never above the zero step
+            worse += model(d) > best.fun + 1e-6 * (1 + abs(best.fun))
     assert worse == 0
 
 
-def test_a_non_finite_model_step_keeps_the_plan(vehicle, monkeypatch):
+def test_a_non_finite_entry_of_the_model_step_is_dropped(vehicle, monkeypatch):
+    """A NaN in one entry of the step (a singular solve) must not spread: that entry stays, the others move."""
     states, references = accuracy_set(vehicle, n_states=1, seed=0, n_max=N_MAX)
     plan = jnp.zeros((N_MAX, 2), jnp.float32)
-    monkeypatch.setattr(refine, "box_qp", lambda hessian, *_: jnp.full(hessian.shape[0], jnp.nan))
-    refined = gauss_newton(vehicle, jnp.asarray(states[0], jnp.float32), plan, jnp.asarray(references[0], jnp.float32),
-                           N_MAX, 1)
-    np.testing.assert_array_equal(np.asarray(refined), np.asarray(plan))
+    solve = refine.box_qp
+    monkeypatch.setattr(refine, "box_qp", lambda *args: solve(*args).at[3].set(jnp.nan))
+    refined = np.asarray(gauss_newton(vehicle, jnp.asarray(states[0], jnp.float32), plan,
+                                      jnp.asarray(references[0], jnp.float32), N_MAX, 1)).ravel()
+    assert np.all(np.isfinite(refined)) and refined[3] == 0.0
+    assert np.any(refined != 0.0)  # the finite entries of the step were taken

@@ -20,7 +20,6 @@ from transmpc_mjx.cost import horizon_mask, rollout_cost
 from transmpc_mjx.plants.base import Plant
 
 STEP_LENGTHS = (1.0, 0.5, 0.25, 0.1)  # tried along each step, besides keeping the plan
-QP_ITERATIONS = 24  # most active-set iterations (one solve each) of a step's box-constrained model
 RIDGE = 1e-6  # relative to the largest diagonal entry: keeps the solve defined where an input has no weight
 
 
@@ -60,10 +59,9 @@ def gauss_newton(plant: Plant, x, actions, reference, horizon, steps: int):
                              lifted)
         direction = box_qp(hessian, gradient, low - u, high - u, real)
         direction = jnp.where(jnp.isfinite(direction), direction, 0.0)
-        candidates = jnp.stack([jnp.where(real, jnp.clip(u + a * direction, low, high), u) for a in STEP_LENGTHS])
+        candidates = jnp.stack([u] + [jnp.where(real, jnp.clip(u + a * direction, low, high), u) for a in STEP_LENGTHS])
         values = jax.vmap(cost)(candidates)
-        best = jnp.argmin(jnp.where(jnp.isfinite(values), values, jnp.inf))
-        return jnp.where(values[best] < cost(u), candidates[best], u), None
+        return candidates[jnp.argmin(jnp.where(jnp.isfinite(values), values, jnp.inf))], None  # ties keep u
 
     refined, _ = jax.lax.scan(step, actions.ravel(), None, length=steps)
     return refined.reshape(n_max, n_u)
@@ -80,23 +78,28 @@ def psd_stage_hessians(stage_cost, z, reference, steps_real):
     return jnp.where(steps_real[:, None, None], shifted, 0.0)
 
 
-def box_qp(hessian, gradient, lower, upper, real, max_iterations: int = QP_ITERATIONS):
-    """The step d minimising q(d) = g d + d H d / 2 within lower <= d <= upper (lower <= 0 <= upper,
-    H positive semi-definite), by the primal active-set method: with the entries of the working set
-    held (at their bound; the padding, ``~real``, at zero), move towards the minimiser of q over the
-    others as far as the box allows; a bound that stops the move joins the set; at the minimiser,
-    the held entry whose multiplier says q falls by moving it inwards leaves the set, and the
-    method stops when none does. Every iteration is feasible and q never rises.
+def box_qp(hessian, gradient, lower, upper, real, max_iterations: int | None = None):
+    """The step d minimising q(d) = g d + d (H + ridge) d / 2 within lower <= d <= upper (lower <= 0 <=
+    upper, H positive semi-definite), by the primal active-set method: with the entries of the
+    working set held (at their bound; the padding, ``~real``, and entries with lower == upper at
+    zero), move towards the minimiser of q over the others as far as the box allows; a bound that
+    stops the move joins the set; at the minimiser, the held entry whose multiplier says q falls by
+    moving it off its bound leaves the set, and the method stops when none does. Every iterate is
+    feasible and q never rises; ``max_iterations`` (default twice the size) caps the solves.
     """
+    size = gradient.size
+    hessian = hessian + RIDGE * jnp.max(jnp.abs(jnp.diag(hessian))) * jnp.eye(size, dtype=hessian.dtype)
+    movable = real & (lower < upper)
+    lower, upper = jnp.where(movable, lower, 0.0), jnp.where(movable, upper, 0.0)  # NaN padding stays out
+
     def held_at(d):  # at a bound that q's gradient pushes against
         pushed = gradient + hessian @ d
-        return ((d <= lower) & (pushed > 0)) | ((d >= upper) & (pushed < 0)) | ~real
+        return ((d <= lower) & (pushed > 0)) | ((d >= upper) & (pushed < 0)) | ~movable
 
     def iterate(state):
         d, held, _, iteration = state
         free = ~held
-        reduced = jnp.where(free[:, None] & free[None, :], hessian, 0.0)
-        reduced = reduced + jnp.diag(jnp.where(free, RIDGE * jnp.max(jnp.abs(jnp.diag(hessian))), 1.0))
+        reduced = jnp.where(free[:, None] & free[None, :], hessian, 0.0) + jnp.diag(jnp.where(free, 0.0, 1.0))
         right = -(gradient + hessian @ jnp.where(held, d, 0.0))
         move = jnp.where(free, jnp.linalg.solve(reduced, jnp.where(free, right, 0.0)) - d, 0.0)
         room = jnp.where(move > 0, upper - d, lower - d)
@@ -104,16 +107,17 @@ def box_qp(hessian, gradient, lower, upper, real, max_iterations: int = QP_ITERA
         length = jnp.minimum(1.0, jnp.min(ratio))
         blocked = free & (ratio <= length) & (length < 1.0)
         d = jnp.clip(jnp.where(blocked, jnp.where(move > 0, upper, lower), d + length * move), lower, upper)
-        inward = gradient + hessian @ d  # at the minimiser: a held entry leaves if q falls moving it inwards
-        gain = jnp.where(held & real, jnp.where(d <= lower, -inward, inward), 0.0)
+        slope = gradient + hessian @ d  # at the minimiser: q falls moving a held entry off its bound if
+        gain = jnp.where(d <= lower, -slope, jnp.where(d >= upper, slope, 0.0))  # its slope points inwards
+        gain = jnp.where(held & movable, gain, 0.0)
         release = (length >= 1.0) & (jnp.max(gain) > 0)
-        leaving = release & (jnp.arange(d.size) == jnp.argmax(gain))
+        leaving = release & (jnp.arange(size) == jnp.argmax(gain))
         done = (length >= 1.0) & ~release
         return d, (held | blocked) & ~leaving, done, iteration + 1
 
     def running(state):
         _, _, done, iteration = state
-        return ~done & (iteration < max_iterations)
+        return ~done & (iteration < (2 * size if max_iterations is None else max_iterations))
 
     zero = jnp.zeros_like(gradient)
     step, *_ = jax.lax.while_loop(running, iterate, (zero, held_at(zero), jnp.array(False), 0))
