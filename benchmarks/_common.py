@@ -245,3 +245,18 @@ def random_problems(plant, n_max: int, count: int, seed: int):
         table = plant.sample_training_reference(k_ref, n_max + 1)
         return plant.sample_initial_state(k_state, table), table[1:]
     return jax.jit(jax.vmap(one))(jax.random.split(jax.random.PRNGKey(seed), count))
+
+
+def identity_session(shape, options):
+    """An ONNX Runtime session of one Identity node on a float32 input ``x`` of ``shape``: what a
+    call into the runtime costs with no arithmetic in it."""
+    import onnx
+    from onnx import helper
+
+    from transmpc_mjx.deploy.onnx_export import IR_VERSION
+    from transmpc_mjx.deploy.transmpc_onnx import runtime
+
+    x, y = (helper.make_tensor_value_info(name, onnx.TensorProto.FLOAT, list(shape)) for name in "xy")
+    graph = helper.make_graph([helper.make_node("Identity", ["x"], ["y"])], "identity", [x], [y])
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 20)], ir_version=IR_VERSION)
+    return runtime().InferenceSession(model.SerializeToString(), options, providers=["CPUExecutionProvider"])

@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import time
 
+import _common as c
 import jax
 import numpy as np
 
@@ -56,18 +57,10 @@ def main() -> None:
 
 def empty_session():
     """A callable like a controller that runs a one-node ONNX Runtime session on the state."""
-    import onnx
-    import onnxruntime as ort
-    from onnx import helper
-
-    from transmpc_mjx.deploy.onnx_export import IR_VERSION
     from transmpc_mjx.deploy.transmpc_onnx import session_options
 
-    vector = [helper.make_tensor_value_info(name, onnx.TensorProto.FLOAT, [6]) for name in ("state", "out")]
-    graph = helper.make_graph([helper.make_node("Identity", ["state"], ["out"])], "empty", vector[:1], vector[1:])
-    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 20)], ir_version=IR_VERSION)
-    session = ort.InferenceSession(model.SerializeToString(), session_options(1), providers=["CPUExecutionProvider"])
-    return lambda state, reference: session.run(["out"], {"state": np.asarray(state, np.float32)})
+    session = c.identity_session([6], session_options(1))
+    return lambda state, reference: session.run(["y"], {"x": np.asarray(state, np.float32)})
 
 
 if __name__ == "__main__":

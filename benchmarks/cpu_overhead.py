@@ -146,7 +146,6 @@ def onnx_variants(controller, pairs, nodes: dict) -> dict:
     """The ONNX Runtime entries of :func:`measure` (name -> (fn, arg sets)); fills ``nodes`` with
     the node counts of the two graphs."""
     import onnx
-    from onnx import helper
 
     from transmpc_mjx.deploy import transmpc_onnx
     from transmpc_mjx.deploy.onnx_export import graphs_of, policy_model, sidecar
@@ -160,11 +159,7 @@ def onnx_variants(controller, pairs, nodes: dict) -> dict:
     ctrl = transmpc_onnx.assemble([graph])
     nodes.update(onnx_graph_nodes=len(onnx.load_from_string(model).graph.node),
                  onnx_fixed_graph_nodes=len(onnx.load_from_string(fixed_model).graph.node))
-    value = helper.make_tensor_value_info("x", onnx.TensorProto.FLOAT, [n_max, controller.plant.n_ref])
-    empty = helper.make_model(helper.make_graph([helper.make_node("Identity", ["x"], ["y"])], "empty", [value],
-                                                [helper.make_tensor_value_info("y", onnx.TensorProto.FLOAT, None)]),
-                              opset_imports=[helper.make_opsetid("", 20)], ir_version=10).SerializeToString()
-    session = transmpc_onnx.ort.InferenceSession(empty, options, providers=["CPUExecutionProvider"])
+    session = c.identity_session([n_max, controller.plant.n_ref], options)
     reference32 = pairs[0][1].astype(np.float32)
     return {"onnx": (ctrl, pairs), "onnx_checks": (lambda s, r: transmpc_onnx.validate(s, r, meta), pairs),
             "onnx_graph": (graph, pairs), "onnx_fixed_graph": (fixed, pairs),

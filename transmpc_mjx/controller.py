@@ -14,31 +14,9 @@ from pathlib import Path
 import jax
 import numpy as np
 
+from transmpc_mjx.deploy.transmpc_onnx import check_inputs  # one copy, shared with the standalone loader
 from transmpc_mjx.plants import resolve
 from transmpc_mjx.policies import Policy, make_policy
-
-
-def check_inputs(state, reference, n_x: int, n_ref: int, n_max: int, fixed_horizon: int | None = None):
-    """Validate one (state, reference) pair; returns them as float64 numpy arrays.
-
-    Raises ValueError naming the problem: wrong shapes, horizon out of range, NaN or inf.
-    """
-    state = np.asarray(state, dtype=float)
-    reference = np.asarray(reference, dtype=float)
-    if state.shape != (n_x,):
-        raise ValueError(f"state must have shape ({n_x},), got {state.shape}")
-    if reference.ndim != 2 or reference.shape[1] != n_ref:
-        raise ValueError(f"reference must have shape (N, {n_ref}) with one row per step, got {reference.shape}")
-    horizon = reference.shape[0]
-    if fixed_horizon is not None and horizon != fixed_horizon:
-        raise ValueError(f"this controller was trained for horizon N = {fixed_horizon} only, got N = {horizon}")
-    if not 1 <= horizon <= n_max:
-        raise ValueError(f"horizon N = {horizon} (reference rows) is out of range 1..{n_max}")
-    if not np.all(np.isfinite(state)):
-        raise ValueError(f"state contains NaN or inf: {state}")
-    if not np.all(np.isfinite(reference)):
-        raise ValueError("reference contains NaN or inf")
-    return state, reference
 
 
 def check_domain(state: np.ndarray, reference: np.ndarray, plant) -> None:

@@ -47,9 +47,12 @@ def gauss_newton(plant: Plant, x, actions, reference, horizon, steps: int):
     def stage_cost(z, r):
         return plant.jax_cost(z[:plant.n_x], r, z[plant.n_x:])
 
+    def rollout(u):  # predicted states, differentiated, and (states, V) as they are
+        value, states = rollout_cost(plant, s0, u.reshape(n_max, n_u), reference, horizon)
+        return states, (states, value)
+
     def step(u, _):
-        states_of = lambda u: (rollout_cost(plant, s0, u.reshape(n_max, n_u), reference, horizon)[1],) * 2
-        sensitivity, states = jax.jacfwd(states_of, has_aux=True)(u)            # dx_{k+1}/dU
+        sensitivity, (states, value) = jax.jacfwd(rollout, has_aux=True)(u)    # dx_{k+1}/dU
         inputs = jnp.eye(u.size, dtype=u.dtype).reshape(n_max, n_u, u.size)      # du_k/dU
         lifted = jnp.concatenate([sensitivity, inputs], axis=1)                  # d(x_{k+1}, u_k)/dU
         z = jnp.concatenate([states, jnp.where(steps_real[:, None], u.reshape(n_max, n_u), 0.0)], axis=1)
@@ -60,7 +63,7 @@ def gauss_newton(plant: Plant, x, actions, reference, horizon, steps: int):
         direction = box_qp(hessian, gradient, low - u, high - u, real)
         direction = jnp.where(jnp.isfinite(direction), direction, 0.0)
         candidates = jnp.stack([u] + [jnp.where(real, jnp.clip(u + a * direction, low, high), u) for a in STEP_LENGTHS])
-        values = jax.vmap(cost)(candidates)
+        values = jnp.concatenate([value[None], jax.vmap(cost)(candidates[1:])])
         return candidates[jnp.argmin(jnp.where(jnp.isfinite(values), values, jnp.inf))], None  # ties keep u
 
     refined, _ = jax.lax.scan(step, actions.ravel(), None, length=steps)

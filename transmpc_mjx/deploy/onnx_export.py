@@ -218,7 +218,7 @@ def export_onnx_run(run_dir, out_dir, per_horizon: bool = False, attention: str 
     diff = max_differences(onnx_controller, controller, problems)
     result = {"run_dir": str(run_dir), "controller": controller.name, "attention": attention,
               "files": {p.name: p.stat().st_size for p in files}, "problems_per_horizon": count, "seed": seed,
-              "max_abs_diff": diff, "onnxruntime_version": transmpc_onnx.ort.__version__}
+              "max_abs_diff": diff, "onnxruntime_version": transmpc_onnx.runtime().__version__}
     lines = [f"## ONNX export of `{controller.name}`", "",
              f"Graphs in `{out_dir}` ({attention} attention): "
              + ", ".join(f"`{name}` {size / 1e3:.1f} kB" for name, size in result["files"].items()) + ".", "",

@@ -21,14 +21,19 @@ import json
 from pathlib import Path
 
 import numpy as np
-import onnxruntime as ort
 
 FORMAT = "transmpc-onnx/1"
 SIZES = ("n_max", "n_x", "n_ref", "n_u")  # stored in the graph's metadata too, and compared on load
 
 
-# The two checks below repeat transmpc_mjx.controller's (this file must not import the package);
-# tests/test_onnx_export.py keeps their messages identical.
+def runtime():
+    """onnxruntime, imported on first use: ``transmpc_mjx.controller`` shares :func:`check_inputs`
+    with this file (which must not import the package) without needing the runtime."""
+    import onnxruntime
+
+    return onnxruntime
+
+
 def check_inputs(state, reference, n_x: int, n_ref: int, n_max: int, fixed_horizon: int | None = None):
     """Validate one (state, reference) pair; float64 arrays back: shapes, horizon range, NaN/inf."""
     state = np.asarray(state, dtype=float)
@@ -81,9 +86,10 @@ def validate(state, reference, meta: dict, fixed_horizon: int | None = None):
     return state, reference
 
 
-def session_options(threads: int = 1, optimization: str = "all") -> ort.SessionOptions:
+def session_options(threads: int = 1, optimization: str = "all") -> "onnxruntime.SessionOptions":
     """Batch-1 settings: ``threads`` intra-op threads (1: no thread pool, no spinning), one
     inter-op thread, sequential execution, and the graph optimisation level."""
+    ort = runtime()
     options = ort.SessionOptions()
     options.intra_op_num_threads = threads
     options.inter_op_num_threads = 1
@@ -104,9 +110,9 @@ class Graph:
     call at a time, as a control loop makes them.
     """
 
-    def __init__(self, model: bytes, meta: dict, options: ort.SessionOptions):
+    def __init__(self, model: bytes, meta: dict, options: "onnxruntime.SessionOptions"):
         self.meta, self._bound = meta, {}
-        self.session = ort.InferenceSession(model, options, providers=["CPUExecutionProvider"])
+        self.session = runtime().InferenceSession(model, options, providers=["CPUExecutionProvider"])
         stored = self.session.get_modelmeta().custom_metadata_map
         for key in SIZES:
             if stored.get(key) != str(meta[key]):
@@ -174,7 +180,7 @@ def sidecar_path(model_file) -> Path:
     return Path(f"{model_file}.json")
 
 
-def read_graph(model_file, options: ort.SessionOptions) -> Graph:
+def read_graph(model_file, options: "onnxruntime.SessionOptions") -> Graph:
     """The graph in ``model_file``, refused unless its sidecar's checksum and shapes match."""
     model_file, side = Path(model_file), sidecar_path(model_file)
     if not model_file.is_file() or not side.is_file():
