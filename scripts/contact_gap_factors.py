@@ -4,7 +4,9 @@ Drives the given controllers (no training) on four vehicle physics: the MJX plan
 the MJX plant with the front tyre's drag along the chassis (``steering_drag``: the component
 -F_yf sin delta that the small-steering-angle law leaves out, while MuJoCo keeps the vy * w
 coupling), the contact twin, and the contact twin whose drive torque also spins up the wheels
-(``drive_spin_inertia``: it otherwise gains 2.7% less speed than commanded). Prints each
+(``drive_spin_inertia``: it otherwise gains 2.7% less speed than commanded), and the contact twin
+with steering servos three times as fast (``steering_bandwidth``: its wheels otherwise reach 55% of
+a steering step in 20 ms). Prints each
 controller's closed-loop J and its ratio to the first controller's (170 steps from the
 reference start, as ``python -m eval closed-loop``).
 
@@ -25,6 +27,7 @@ PHYSICS = {
     "MJX with the steering drag": functools.partial(mjx_robots.vehicle_model, steering_drag=True),
     "contact twin": contact.vehicle_model,
     "contact twin, drive torque for the wheels' spin too": functools.partial(contact.vehicle_model, drive_spin_inertia=True),
+    "contact twin, steering servos 3x as fast": functools.partial(contact.vehicle_model, steering_bandwidth=3.0),
 }
 
 

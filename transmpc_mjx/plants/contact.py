@@ -125,12 +125,18 @@ def _stepper(model: mujoco.MjModel, ctrl_law, dt: float, n_extra: int):
     return step_fn
 
 
-def vehicle_model(drive_spin_inertia: bool = False) -> Model:
+def vehicle_model(drive_spin_inertia: bool = False, steering_bandwidth: float = 1.0) -> Model:
     """The vehicle rolling on its wheels (:func:`vehicle_contact_spec`): rear-wheel torques for
     m * ax, front steering servos at delta. The torque accelerates the wheels' spin too, so the
     car gains 2.7% less speed than commanded; ``drive_spin_inertia`` asks for (m + sum I / r^2) * ax
-    instead (a study variant, ``scripts/contact_gap_factors.py``)."""
+    instead. The servos reach 55% of a steering step in 20 ms and 99% in 50 ms;
+    ``steering_bandwidth`` b makes them b times as fast (kp * b^2, kv * b: the same damping
+    ratio). Both are study variants (``scripts/contact_gap_factors.py``)."""
     model = vehicle_contact_spec().compile()
+    for servo in ("steer_fl", "steer_fr"):
+        actuator = model.actuator(servo)
+        actuator.gainprm[0] = STEER_KP * steering_bandwidth**2
+        actuator.biasprm[1:3] = -STEER_KP * steering_bandwidth**2, -STEER_KV * steering_bandwidth
     radius = float(model.geom("tyre_rl").size[0])
     wheels = ("fl", "fr", "rl", "rr")
     chassis = FreeChassis(model, {f"spin_{w}": model.body(f"wheel_{w}").pos[1] for w in wheels})
