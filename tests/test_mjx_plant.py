@@ -170,7 +170,8 @@ def test_the_contact_study_variants_change_what_they_say():
     """The variants of scripts/contact_gap_factors.py, from 5 m/s: through a 0.5 s turn the MJX
     vehicle as trained on gains speed and with the steering drag loses it; the contact twin
     gains 2.7% less speed than commanded and, with its drive torque sized for the wheels' spin
-    too, the commanded 1 m/s within 0.3%."""
+    too, the commanded 1 m/s within 0.3%; in a 3 s turn its steering servos give way to the
+    tyres' aligning torque (wheels at ~70% of the command), and three times as fast, hardly."""
     from transmpc_mjx.plants import contact, mjx_robots
 
     start, turn, accelerate = [0.0, 0.0, 0.0, 5.0, 0.0, 0.0], [0.0, 0.05], [1.0, 0.0]
@@ -186,6 +187,13 @@ def test_the_contact_study_variants_change_what_they_say():
         for _ in range(10):
             s = model.step(s, np.asarray(accelerate))
         assert float(model.observe(s)[3]) - 5.0 == pytest.approx(gained, abs=0.003)
+    for bandwidth, (low, high) in ((1.0, (0.65, 0.75)), (3.0, (0.94, 1.0))):
+        model = contact.vehicle_model(steering_bandwidth=bandwidth)
+        s = model.embed(np.asarray(start))
+        for _ in range(30):
+            s = model.step(s, np.asarray(turn))
+        wheel = s[model.info["model"].jnt_qposadr[model.info["model"].joint("steer_fl").id]]
+        assert low < wheel / turn[1] < high
 
 
 @pytest.mark.slow
