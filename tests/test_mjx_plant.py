@@ -170,8 +170,9 @@ def test_the_contact_study_variants_change_what_they_say():
     """The variants of scripts/contact_gap_factors.py, from 5 m/s: through a 0.5 s turn the MJX
     vehicle as trained on gains speed and with the steering drag loses it; the contact twin
     gains 2.7% less speed than commanded and, with its drive torque sized for the wheels' spin
-    too, the commanded 1 m/s within 0.3%; in a 3 s turn its steering servos give way to the
-    tyres' aligning torque (wheels at ~70% of the command), and three times as fast, hardly."""
+    too, the commanded 1 m/s within 0.3%; in a 3 s turn its front wheels stand short of the
+    command (~70%: the two-point tyre contact's friction couple against the servo), and with
+    servos three times as fast, hardly."""
     from transmpc_mjx.plants import contact, mjx_robots
 
     start, turn, accelerate = [0.0, 0.0, 0.0, 5.0, 0.0, 0.0], [0.0, 0.05], [1.0, 0.0]

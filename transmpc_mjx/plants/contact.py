@@ -129,8 +129,10 @@ def vehicle_model(drive_spin_inertia: bool = False, steering_bandwidth: float = 
     """The vehicle rolling on its wheels (:func:`vehicle_contact_spec`): rear-wheel torques for
     m * ax, front steering servos at delta. The torque accelerates the wheels' spin too, so the
     car gains 2.7% less speed than commanded; ``drive_spin_inertia`` asks for (m + sum I / r^2) * ax
-    instead. The servos reach 55% of a steering step in 20 ms and 99% in 50 ms;
-    ``steering_bandwidth`` b makes them b times as fast (kp * b^2, kv * b: the same damping
+    instead. The servos reach 55% of a steering step in 20 ms and 99% in 50 ms, and in a
+    steady turn the wheels stand short of the command (70% at 0.05 rad and 5 m/s: each tyre's
+    two floor contacts form a friction couple about the steering axis); ``steering_bandwidth`` b
+    makes the servos b times as fast and b^2 times as stiff (kp * b^2, kv * b: the same damping
     ratio). Both are study variants (``scripts/contact_gap_factors.py``)."""
     model = vehicle_contact_spec().compile()
     for servo in ("steer_fl", "steer_fr"):
