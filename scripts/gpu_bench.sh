@@ -31,7 +31,9 @@ main() {
 CKPT=${1:-checkpoints/vehicle-transmpc-paper}
 QUICK=${QUICK:-0}; BUDGET=${BUDGET:-240}; ONLY=${ONLY:-}; PARALLEL=${PARALLEL:-0}
 START=$(date +%s)
-export OUT=${OUT:-/tmp/out} PYTHONUNBUFFERED=1
+# PARALLEL=1 runs several JAX processes on one card: without this each takes 75% of its memory at
+# start and the second one fails (2026-12-17, fifth session: mjx_step and mjx_step_wide out of memory)
+export OUT=${OUT:-/tmp/out} PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_PREALLOCATE=false
 mkdir -p "$OUT"
 needs_checkpoint() { [ -z "$ONLY" ] || [[ " $ONLY " == *" ceilings "* ]] || [[ " $ONLY " == *" batch "* ]]; }
 needs_checkpoint && { [ -d "$CKPT" ] || { echo "no checkpoint folder $CKPT"; exit 1; }; }
