@@ -3,8 +3,10 @@
 Times, at one horizon N on the 200 seeded accuracy states of one checkpoint: the controller call
 alone and with one refinement step (host path: checks, padding, jit call); the jitted step alone;
 its parts (the rollout's V, the forward-mode Jacobian of the predicted states); and the box QP on
-two synthetic 2N-input problems, one solved by the first iteration (interior) and one that adds
-one bound per iteration (every entry pushed out), whose difference is the cost per iteration.
+two synthetic 2N-input problems: one solved by its first iteration (optimum inside the box), and
+one whose unconstrained optimum lies far outside in every entry, so that the method adds one bound
+per iteration (40 iterations at N = 20, 39 entries end on a bound): the difference is the cost of
+the iterations.
 
     python benchmarks/refine_profile.py checkpoints/vehicle-pareto/d48x2 [--horizon 20] [--repeats 300]
 """
@@ -45,7 +47,8 @@ def main() -> None:
     hessian = jnp.asarray(basis @ basis.T / size + np.eye(size), jnp.float32)
     box = jnp.full(size, 0.5, jnp.float32), jnp.ones(size, bool)
     qp = jax.jit(lambda g: refine.box_qp(hessian, g, -box[0], box[0], box[1]))
-    pushed = jnp.asarray(hessian @ np.ones(size) * 10.0, jnp.float32)  # optimum far outside: every bound
+    outside = rng.uniform(2.0, 20.0, size) * rng.choice([-1.0, 1.0], size)  # the unconstrained optimum, far out
+    pushed = jnp.asarray(-(np.asarray(hessian) @ outside), jnp.float32)   # (39 of the 40 end on a bound)
     timings = {
         "controller": c.median_time(network, host, args.repeats, warmup=5),
         "controller_gn1": c.median_time(refined, host, args.repeats, warmup=5),
@@ -53,7 +56,7 @@ def main() -> None:
         "rollout_value_jit": c.median_time(value, padded, args.repeats),
         "state_jacobian_jit": c.median_time(jacobian, padded, args.repeats),
         "box_qp_interior": c.median_time(qp, [(pushed * 1e-3,)], args.repeats),
-        "box_qp_all_bounds": c.median_time(qp, [(-pushed,)], args.repeats),
+        "box_qp_bounds": c.median_time(qp, [(pushed,)], args.repeats),
     }
     rows = [{"part": name, "median_us": t["median_s"] * 1e6, "p90_us": t["p90_s"] * 1e6} for name, t in timings.items()]
     c.print_table(rows, ["part", "median_us", "p90_us"])
