@@ -32,10 +32,10 @@ def main() -> None:
     plant, n_max, horizon = network.plant, network.n_max, args.horizon
     states, references = accuracy_set(plant, n_states=200, seed=0, n_max=n_max)
     host = [(s, r[:horizon]) for s, r in zip(states, references)]
-    padded = [(jnp.asarray(s, jnp.float32),
-               jnp.zeros((n_max, plant.n_u), jnp.float32).at[:horizon].set(jnp.asarray(network(s, r), jnp.float32)),
-               jnp.asarray(np.concatenate([r, np.zeros((n_max - horizon, r.shape[1]))]), jnp.float32))
-              for s, r in host[:20]]
+    padded = [(jnp.asarray(s, jnp.float32),  # the accuracy set's references already have N_max rows
+               jnp.zeros((n_max, plant.n_u), jnp.float32).at[:horizon].set(jnp.asarray(network(s, r[:horizon]))),
+               jnp.asarray(r, jnp.float32))
+              for s, r in zip(states[:20], references[:20])]
 
     step = jax.jit(lambda x, u, r: refine.gauss_newton(plant, x, u, r, horizon, steps=1))
     value = jax.jit(lambda x, u, r: rollout_cost(plant, plant.embed(x), u, r, horizon)[0])
@@ -44,11 +44,11 @@ def main() -> None:
     size = n_max * plant.n_u
     rng = np.random.default_rng(0)
     basis = rng.standard_normal((size, size))
-    hessian = jnp.asarray(basis @ basis.T / size + np.eye(size), jnp.float32)
-    box = jnp.full(size, 0.5, jnp.float32), jnp.ones(size, bool)
-    qp = jax.jit(lambda g: refine.box_qp(hessian, g, -box[0], box[0], box[1]))
+    hessian = basis @ basis.T / size + np.eye(size)
+    bound, real = jnp.full(size, 0.5, jnp.float32), jnp.ones(size, bool)
+    qp = jax.jit(lambda g: refine.box_qp(jnp.asarray(hessian, jnp.float32), g, -bound, bound, real))
     outside = rng.uniform(2.0, 20.0, size) * rng.choice([-1.0, 1.0], size)  # the unconstrained optimum, far out
-    pushed = jnp.asarray(-(np.asarray(hessian) @ outside), jnp.float32)   # (39 of the 40 end on a bound)
+    pushed = jnp.asarray(-(hessian @ outside), jnp.float32)                 # (39 of the 40 end on a bound)
     timings = {
         "controller": c.median_time(network, host, args.repeats, warmup=5),
         "controller_gn1": c.median_time(refined, host, args.repeats, warmup=5),

@@ -193,7 +193,8 @@ def test_the_contact_study_variants_change_what_they_say():
         s = model.embed(np.asarray(start))
         for _ in range(30):
             s = model.step(s, np.asarray(turn))
-        wheel = s[model.info["model"].jnt_qposadr[model.info["model"].joint("steer_fl").id]]
+        mj_model = model.info["model"]
+        wheel = s[mj_model.jnt_qposadr[mj_model.joint("steer_fl").id]]
         assert low < wheel / turn[1] < high
 
 

@@ -49,8 +49,9 @@ def _free_chassis(spec: mujoco.MjSpec, tyres, frictionless=()) -> None:
             spec.delete(actuator)
 
 
-def vehicle_contact_spec() -> mujoco.MjSpec:
-    """``vehicle.xml`` with rolling wheels on the floor: rear-wheel drive torques, steered fronts."""
+def vehicle_contact_spec(steering_bandwidth: float = 1.0) -> mujoco.MjSpec:
+    """``vehicle.xml`` with rolling wheels on the floor: rear-wheel drive torques, steered fronts
+    (servos ``steering_bandwidth`` times as fast as the twin's and its square as stiff)."""
     spec = mujoco.MjSpec.from_file(str(MJCF_DIR / "vehicle.xml"))
     spec.modelname = "vehicle_contact"
     _free_chassis(spec, [f"tyre_{w}" for w in ("fl", "fr", "rl", "rr")])
@@ -59,7 +60,8 @@ def vehicle_contact_spec() -> mujoco.MjSpec:
     for wheel in ("rl", "rr"):
         spec.add_actuator(name=f"drive_{wheel}", target=f"spin_{wheel}", trntype=mujoco.mjtTrn.mjTRN_JOINT)
     for wheel in ("fl", "fr"):
-        spec.actuator(f"steer_{wheel}").set_to_position(kp=STEER_KP, kv=STEER_KV)
+        spec.actuator(f"steer_{wheel}").set_to_position(kp=STEER_KP * steering_bandwidth**2,
+                                                        kv=STEER_KV * steering_bandwidth)
     return spec
 
 
@@ -134,11 +136,7 @@ def vehicle_model(drive_spin_inertia: bool = False, steering_bandwidth: float = 
     two floor contacts form a friction couple about the steering axis); ``steering_bandwidth`` b
     makes the servos b times as fast and b^2 times as stiff (kp * b^2, kv * b: the same damping
     ratio). Both are study variants (``scripts/contact_gap_factors.py``)."""
-    model = vehicle_contact_spec().compile()
-    for servo in ("steer_fl", "steer_fr"):
-        actuator = model.actuator(servo)
-        actuator.gainprm[0] = STEER_KP * steering_bandwidth**2
-        actuator.biasprm[1:3] = -STEER_KP * steering_bandwidth**2, -STEER_KV * steering_bandwidth
+    model = vehicle_contact_spec(steering_bandwidth).compile()
     radius = float(model.geom("tyre_rl").size[0])
     wheels = ("fl", "fr", "rl", "rr")
     chassis = FreeChassis(model, {f"spin_{w}": model.body(f"wheel_{w}").pos[1] for w in wheels})
