@@ -56,6 +56,19 @@ def test_edited_sizes_name_the_parameter_and_both_shapes(tiny_run, tmp_path):
     assert "['kernel'] is float32[16, 16] in policy/ but float32[16, 32] in the architecture" in str(error.value)
 
 
+def test_a_policy_saved_on_another_device_loads_here(tiny_run, tmp_path):
+    """orbax records each array's device in policy/_sharding; a run trained on a GPU must load on a
+    CPU-only machine (the GPU-trained best/ of 2026-12-22 did not: "topology mismatch")."""
+    import numpy as np
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run[0], run)
+    sharding = run / "policy" / "_sharding"
+    on_gpu = json.dumps({"sharding_type": "SingleDeviceSharding", "device_str": "cuda:0"})  # as best/ had it
+    sharding.write_text(json.dumps({key: on_gpu for key in json.loads(sharding.read_text())}))
+    state, reference = np.array([0.0, 0.0, 0.0, 5.0, 0.0, 0.0]), np.array([[0.5 * (i + 1), 0.0, 0.0, 5.0] for i in range(4)])
+    np.testing.assert_array_equal(load_controller(run)(state, reference), load_controller(tiny_run[0])(state, reference))
+
+
 @pytest.mark.parametrize("umask, mode", [(0o022, 0o644), (0o027, 0o640), (0o002, 0o664)])
 def test_atomic_writes_keep_the_umask_mode(tmp_path, umask, mode):
     old = os.umask(umask)

@@ -19,7 +19,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))  # s
 from mjx_vs_analytic import ode_rollout, smooth_inputs  # noqa: E402
 from transmpc_mjx.cost import rollout_cost
 from transmpc_mjx.plants import get_plant, list_plants
-from transmpc_mjx.plants.mjx_plant import GRADIENT, GRADIENTS, MJCF_DIR, jacobian_vjp
+from transmpc_mjx.plants.mjx_plant import GRADIENTS, MJCF_DIR, through_jacobian
 from transmpc_mjx.plants.mjx_robots import make_diffdrive_mjx, make_vehicle_mjx
 
 N_STEPS, N_MATCH, N_SAMPLES = 20, 5, 60  # N_MATCH: the five input sequences of benchmarks/mjx_vs_analytic.py
@@ -154,15 +154,20 @@ def test_vehicle_within_3_mm_of_the_single_track_ode(evaluated):
     assert np.hypot(error[..., 0], error[..., 1]).max(axis=1).mean() < 0.003
 
 
-def test_jacobian_vjp_is_the_reverse_mode_derivative():
-    """The forward-mode VJP wrapper on a cheap step (the analytic vehicle): its gradient equals
-    plain reverse mode's, for the state and the input."""
+def test_through_jacobian_gives_both_derivatives():
+    """The forward-mode wrapper on a cheap step (the analytic vehicle): its reverse-mode gradient
+    and its forward-mode Jacobian (what planners take) equal plain differentiation's, for the
+    state and the input, and its value is the step's."""
     step = get_plant("vehicle").step
+    wrapped = through_jacobian(step)
     weights = jnp.arange(1.0, 7.0)
     s0, u0 = jnp.asarray([0.3, -0.2, 0.1, 4.0, 0.2, 0.1]), jnp.asarray([0.4, 0.05])
+    np.testing.assert_array_equal(wrapped(s0, u0), step(s0, u0))
     want = jax.grad(lambda s, u: weights @ step(s, u), argnums=(0, 1))(s0, u0)
-    got = jax.grad(lambda s, u: weights @ jacobian_vjp(step)(s, u), argnums=(0, 1))(s0, u0)
-    for g, w in zip(got, want):
+    got = jax.grad(lambda s, u: weights @ wrapped(s, u), argnums=(0, 1))(s0, u0)
+    want_forward = jax.jacfwd(step, argnums=(0, 1))(s0, u0)
+    got_forward = jax.jacfwd(wrapped, argnums=(0, 1))(s0, u0)
+    for g, w in zip(got + got_forward, want + want_forward):
         np.testing.assert_allclose(g, w, rtol=1e-6)
 
 
@@ -209,11 +214,11 @@ def test_gradient_modes_agree(make, x0):
     one compile per mode (about 40 s per robot on 2 idle cores)."""
     with jax.enable_x64(True):
         plants = {mode: make(gradient=mode) for mode in GRADIENTS}
-        s0 = plants[GRADIENT].embed(jnp.asarray(x0))
+        s0 = plants["remat"].embed(jnp.asarray(x0))
         u0 = jnp.asarray([0.4, 0.05])
         jacobians = {mode: jax.jit(jax.jacrev(plant.step, argnums=(0, 1)))(s0, u0) for mode, plant in plants.items()}
     for mode, jacobian in jacobians.items():
-        for got, want in zip(jacobian, jacobians[GRADIENT]):
+        for got, want in zip(jacobian, jacobians["remat"]):
             np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * np.abs(want).max(), err_msg=mode)
 
 

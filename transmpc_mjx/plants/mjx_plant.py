@@ -140,10 +140,17 @@ class Ctrl:
 
 
 GRADIENTS = ("reverse", "remat", "forward")
-GRADIENT = "remat"  # never slower than "reverse" on the CPU, a fraction of its memory (docs/benchmarks.md)
 
 
-def make_step(model: mujoco.MjModel, ctrl_law: Callable, n_substeps: int, gradient: str = GRADIENT,
+def default_gradient() -> str:
+    """The mode that measured fastest where JAX runs (docs/benchmarks.md, the paper-preset MJX
+    iteration): on a GPU ``"forward"`` (H100: 1.34x remat at batch 2 048, 1.07x at 8 192), on the
+    CPU ``"remat"`` (forward 0.74x there, and never slower than reverse mode, at a fraction of its
+    memory)."""
+    return "forward" if jax.default_backend() == "gpu" else "remat"
+
+
+def make_step(model: mujoco.MjModel, ctrl_law: Callable, n_substeps: int, gradient: str | None = None,
               unroll: int = 1) -> Callable:
     """``step(s, u) -> s_next`` through ``n_substeps`` MJX steps.
 
@@ -152,18 +159,19 @@ def make_step(model: mujoco.MjModel, ctrl_law: Callable, n_substeps: int, gradie
       ctrl_law: ``(s0, data, u) -> ctrl`` evaluated at every sub-step, with ``s0`` the simulation
         state at the start of the control step and ``data`` the current MJX data.
       n_substeps: physics steps per control step.
-      gradient: how reverse-mode differentiation goes through the sub-steps; the values are the
-        same up to float rounding, only the cost differs (``benchmarks/mjx_step.py``):
-        ``"reverse"`` stores every intermediate of every sub-step (a few hundred small arrays,
-        each written and read back by its own kernel); ``"remat"`` stores only each sub-step's
-        input (``jax.checkpoint``) and recomputes the sub-step in the backward pass;
-        ``"forward"`` gives the control step a VJP from its Jacobian, computed in forward mode
-        (n_s + n_u tangents through the sub-steps, no backward pass through MJX): its cost grows
-        with the state size, so it suits small planar plants.
+      gradient: how differentiation goes through the sub-steps (default :func:`default_gradient`);
+        the derivatives are the same up to float rounding, only the cost differs
+        (``benchmarks/mjx_step.py``): ``"reverse"`` stores every intermediate of every sub-step (a
+        few hundred small arrays, each written and read back by its own kernel); ``"remat"``
+        stores only each sub-step's input (``jax.checkpoint``) and recomputes the sub-step in the
+        backward pass; ``"forward"`` differentiates the control step through its Jacobian,
+        computed in forward mode (n_s + n_u tangents through the sub-steps, no backward pass
+        through MJX): its cost grows with the state size, so it suits small planar plants.
       unroll: sub-steps per iteration of the compiled loop (``lax.scan``'s unroll).
     Returns:
       the step on ``s = [qpos, qvel, extra]``; ``extra`` is carried through unchanged.
     """
+    gradient = default_gradient() if gradient is None else gradient
     if gradient not in GRADIENTS:
         raise ValueError(f"gradient {gradient!r} is not one of {GRADIENTS}")
     mx = mjx.put_model(model)
@@ -181,27 +189,25 @@ def make_step(model: mujoco.MjModel, ctrl_law: Callable, n_substeps: int, gradie
         data, _ = jax.lax.scan(substep, data, None, length=n_substeps, unroll=unroll)
         return jnp.concatenate([data.qpos, data.qvel, s[nq + nv:]])
 
-    return jacobian_vjp(step) if gradient == "forward" else step
+    return through_jacobian(step) if gradient == "forward" else step
 
 
-def jacobian_vjp(step: Callable) -> Callable:
-    """``step(s, u)`` whose reverse-mode derivative is the product with its Jacobians
-    d s_next / d (s, u), computed in forward mode when the step is differentiated (the primal
-    call is ``step`` itself). Forward-mode differentiation of the result is not defined."""
+def through_jacobian(step: Callable) -> Callable:
+    """``step(s, u)`` differentiated through its Jacobians d s_next / d (s, u), which forward
+    mode computes when the step is differentiated (the primal call is ``step`` itself). Its
+    tangent is linear in them, so reverse mode (the transpose: cotangent times the Jacobians)
+    needs no backward pass through ``step``, and forward mode (planners' ``jacfwd``) works too."""
 
-    @jax.custom_vjp
+    @jax.custom_jvp
     def wrapped(s, u):
         return step(s, u)
 
-    def forward(s, u):
+    @wrapped.defjvp
+    def tangent(primals, tangents):
         both = lambda s, u: (step(s, u),) * 2
-        jacobians, s_next = jax.jacfwd(both, argnums=(0, 1), has_aux=True)(s, u)
-        return s_next, jacobians
+        (by_state, by_input), s_next = jax.jacfwd(both, argnums=(0, 1), has_aux=True)(*primals)
+        return s_next, by_state @ tangents[0] + by_input @ tangents[1]
 
-    def backward(jacobians, cotangent):
-        return tuple(cotangent @ jacobian for jacobian in jacobians)
-
-    wrapped.defvjp(forward, backward)
     return wrapped
 
 

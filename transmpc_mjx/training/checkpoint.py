@@ -104,7 +104,7 @@ def load_policy_params(run_dir: Path, template):
     for name in POLICY_METADATA:
         _check_json(path / name)
     try:
-        params = ocp.StandardCheckpointer().restore(path)
+        params = _restore_here(path)
     except Exception as error:  # orbax and TensorStore raise many types, each with pages of spec
         reason = str(error).split(" [tensorstore_spec=")[0].strip()
         raise ValueError(f"{path} is damaged: {reason[:600]}") from None
@@ -113,6 +113,16 @@ def load_policy_params(run_dir: Path, template):
         raise ParameterMismatch(mismatches, f"{path} does not match {Path(run_dir) / CONFIG_FILE} (was one of them edited?): "
                          + "; ".join(mismatches[:5]) + (f"; and {len(mismatches) - 5} more" if len(mismatches) > 5 else ""))
     return params
+
+
+def _restore_here(path: Path):
+    """The arrays of an orbax folder on this process's default device. orbax would otherwise place
+    each array where it was saved (``_sharding`` names the device), so a policy saved from a GPU
+    could not be read on a machine without one ("topology mismatch")."""
+    checkpointer = ocp.StandardCheckpointer()
+    saved = checkpointer.metadata(path).item_metadata
+    here = jax.sharding.SingleDeviceSharding(jax.devices()[0])
+    return checkpointer.restore(path, jax.tree.map(lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype, sharding=here), saved))
 
 
 def _check_json(path: Path) -> None:
