@@ -209,7 +209,8 @@ def test_the_contact_study_variants_change_what_they_say():
                          ids=["vehicle", "diffdrive"])
 def test_gradient_modes_agree(make, x0):
     """Every ``make_step`` gradient mode gives the same Jacobian of one MJX control step (float64,
-    to 1e-9 relative): they differ in what is stored and recomputed, not in the derivative. The
+    to 1e-9 relative), in reverse mode and, for ``forward``, in forward mode too: they differ in
+    what is stored and recomputed, not in the derivative. The
     robot's wheel law reads the step's start state and its state carries the obstacle. Slow:
     one compile per mode (about 40 s per robot on 2 idle cores)."""
     with jax.enable_x64(True):
@@ -217,6 +218,8 @@ def test_gradient_modes_agree(make, x0):
         s0 = plants["remat"].embed(jnp.asarray(x0))
         u0 = jnp.asarray([0.4, 0.05])
         jacobians = {mode: jax.jit(jax.jacrev(plant.step, argnums=(0, 1)))(s0, u0) for mode, plant in plants.items()}
+        # planners (IPOPT on the MJX model, refinement) take forward-mode derivatives, also of the GPU's default
+        jacobians["forward, jacfwd"] = jax.jit(jax.jacfwd(plants["forward"].step, argnums=(0, 1)))(s0, u0)
     for mode, jacobian in jacobians.items():
         for got, want in zip(jacobian, jacobians["remat"]):
             np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * np.abs(want).max(), err_msg=mode)

@@ -110,7 +110,13 @@ def test_gradients_ignore_nan_padding(built, plant):
     assert sum(float(jnp.sum(jnp.abs(g))) for g in leaves) > 0.0
 
 
-@pytest.mark.parametrize("name", list_policies())
+# The recurrent, state-space and test-time-training baselines compile the slowest (1-2 min each on 2
+# cores): their learning check runs under `slow`; TransMPC and the MLP run in every test run.
+LEARNING_CHECKS = [pytest.param(name, marks=pytest.mark.slow) if name in ("bigru", "mamba", "ttt") else name
+                   for name in list_policies()]
+
+
+@pytest.mark.parametrize("name", LEARNING_CHECKS)
 def test_learns_on_tiny_problem(name):
     """Training lowers the held-out cost well below the box-centre (zero) action's, and every
     step's rollout-cost gradient is finite (the trainer counts the steps it had to skip).
