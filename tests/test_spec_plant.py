@@ -272,6 +272,9 @@ def test_train_cli_on_a_file_robot_lowers_the_cost(tmp_path):
     out = tmp_path / "run"
     assert main(["--plant", str(EXAMPLES / "rover.toml"), "--dynamics", "mjx", "--preset", "tiny", "--steps", "100",
                  "--out", str(out), "--no-summary"]) == 0
+    (where,) = [json.loads(line) for line in (out / "environment.jsonl").read_text().splitlines()]
+    assert where["step"] == 0 and where["backend"] == "cpu" and where["mujoco"] == mujoco.__version__
+    assert where["mjx_gradient"] == "remat"  # the CPU's default mode (mjx_plant.default_gradient)
     log = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
     assert log[-1]["eval_cost_per_step"] < log[0]["eval_cost_per_step"]
     closed_loop = [{k: v for k, v in entry.items() if k.startswith("val_J/")} for entry in (log[0], log[-1])]

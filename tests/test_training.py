@@ -43,6 +43,9 @@ def test_run_folder_contents(tiny_run):
     assert saved["preset"] == "tiny" and saved["n_max"] == result.config.n_max
     log = [json.loads(line) for line in (run_dir / "log.jsonl").read_text().splitlines()]
     assert [r["step"] for r in log] == [m["step"] for m in result.metrics]
+    (where,) = [json.loads(line) for line in (run_dir / "environment.jsonl").read_text().splitlines()]
+    assert where["step"] == 0 and where["backend"] == jax.default_backend() and where["jax"] == jax.__version__
+    assert "mjx_gradient" not in where  # the analytic model has no differentiation mode to record
 
 
 def test_loaded_controller_reproduces_the_trained_policy(tiny_run):
@@ -72,6 +75,8 @@ def test_resume_matches_an_uninterrupted_run(tiny_run, tiny_config, tmp_path):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-6, atol=1e-7)
     steps = [json.loads(line)["step"] for line in (run_dir / "log.jsonl").read_text().splitlines()]
     assert steps == sorted(set(steps))
+    processes = [json.loads(line)["step"] for line in (run_dir / "environment.jsonl").read_text().splitlines()]
+    assert processes == [0, tiny_config.checkpoint_every]  # each process says where it trained from
     chosen = [json.loads((folder / "best" / "best.json").read_text()) for folder in (run_dir, tiny_run[0])]
     assert chosen[0]["step"] == chosen[1]["step"] and chosen[0]["val_score"] == pytest.approx(chosen[1]["val_score"])
 

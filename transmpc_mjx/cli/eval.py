@@ -41,6 +41,7 @@ class Subcommand:
     add_arguments: Callable[[argparse.ArgumentParser], None]
     run: Callable[[argparse.Namespace, Path], str]  # writes into the folder, returns Markdown
     writes: bool = True  # whether it writes an output folder (and takes --checkpoint, --plant, --out)
+    refines: bool = True  # whether it runs the controllers it loads (and takes --refine-steps)
 
 
 def int_at_least(minimum: int):
@@ -350,17 +351,18 @@ def run_plants(args, out: Path) -> str:
 
 SUBCOMMANDS: dict[str, Subcommand] = {
     "accuracy": Subcommand("open-loop accuracy against IPOPT (Fig. 5)",
-                           lambda p: (_sweep_argument(p), _accuracy_arguments(p), _refine_argument(p)), run_accuracy),
+                           lambda p: (_sweep_argument(p), _accuracy_arguments(p)), run_accuracy),
     "closed-loop": Subcommand("closed-loop tracking on paths (Tables II/III, Fig. 6)",
-                              lambda p: (_closed_loop_arguments(p), _refine_argument(p)), run_closed_loop),
+                              _closed_loop_arguments, run_closed_loop),
     "timing": Subcommand("time per control sequence against IPOPT (Fig. 7)",
-                         lambda p: (_sweep_argument(p), _timing_arguments(p), _refine_argument(p)), run_timing),
+                         lambda p: (_sweep_argument(p), _timing_arguments(p)), run_timing),
     "all": Subcommand("every study and a report folder",
                       lambda p: (_sweep_argument(p, "--sweep-horizons"), _accuracy_arguments(p),
-                                 _closed_loop_arguments(p), _timing_arguments(p), _refine_argument(p)), run_all),
-    "export": Subcommand("deployable StableHLO or ONNX artifacts of trained policies", _export_arguments, run_export),
+                                 _closed_loop_arguments(p), _timing_arguments(p)), run_all),
+    "export": Subcommand("deployable StableHLO or ONNX artifacts of trained policies", _export_arguments, run_export,
+                         refines=False),
     "obstacles": Subcommand("differential-drive obstacle avoidance against IPOPT (Fig. 9)",
-                            lambda p: (_obstacles_arguments(p), _refine_argument(p)), run_obstacles),
+                            _obstacles_arguments, run_obstacles),
     "plants": Subcommand("list every plant name (task and model)", lambda p: None, run_plants, writes=False),
 }
 
@@ -378,6 +380,8 @@ def build_parser(prog: str = "transmpc-eval") -> argparse.ArgumentParser:
         p.add_argument("--plant", help=f"{catalog.plant_help()} (default: the checkpoints'); "
                                        "the older '<plant>-mjx' / '<plant>-contact' still work (deprecated)")
         p.add_argument("--out", type=Path, help=f"output folder (default runs/eval/{name})")
+        if command.refines:
+            _refine_argument(p)
         command.add_arguments(p)
     return parser
 

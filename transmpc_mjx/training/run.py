@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import platform
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -77,6 +78,7 @@ def train(config: TrainConfig, run_dir: str | Path | None = None, resume: bool =
         if plan.restore:
             state = checkpoint.restore_train_state(manager, state)
             run_folder.truncate_log(run_dir, int(state.step))
+        run_folder.append_log(run_dir, environment(trainer, int(state.step)), run_folder.ENVIRONMENT_FILE)
     if config.init_from and not (plan is not None and plan.restore):  # a resumed run has its own state
         params, source = initial_policy(config, state.params)
         state = trainer.start_from(state, params)
@@ -125,6 +127,21 @@ def train(config: TrainConfig, run_dir: str | Path | None = None, resume: bool =
         manager.close()
     params = jax.device_get(state.average)
     return TrainResult(config=config, policy=policy, params=params, metrics=metrics, state=state)
+
+
+def environment(trainer: Trainer, step: int) -> dict:
+    """Where this process trains from iteration ``step``: what the config does not say but the result
+    can depend on at the level of rounding (the backend, and through it the MJX differentiation mode)."""
+    record = {"step": step, "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+              "python": platform.python_version(), "jax": jax.__version__, "backend": jax.default_backend(),
+              "devices": sorted({device.device_kind for device in jax.devices()}), "host": platform.machine()}
+    if trainer.plant.dynamics_kind == "mjx":
+        import mujoco
+
+        from transmpc_mjx.plants.mjx_plant import default_gradient
+
+        record.update(mujoco=mujoco.__version__, mjx_gradient=default_gradient())
+    return record
 
 
 class BestPolicy:

@@ -4,6 +4,9 @@ Layout::
 
     config.json        the TrainConfig (every value that affects the result)
     log.jsonl          one line of metrics per chunk
+    environment.jsonl  one line per process that trained here: the iteration it started from, the
+                       JAX version, backend and devices, and for MJX plants the MuJoCo version and
+                       the differentiation mode (which the backend chooses)
     train_state/<step> full TrainState for resuming (orbax, :mod:`transmpc_mjx.training.checkpoint`)
     policy/            parameters only, what :func:`transmpc_mjx.load_controller` reads
     best/              the policy of the iteration with the lowest validation score so far, as a
@@ -25,6 +28,7 @@ from pathlib import Path
 from transmpc_mjx.training.config import TrainConfig
 
 CONFIG_FILE, LOG_FILE, POLICY_DIR, STATE_DIR = "config.json", "log.jsonl", "policy", "train_state"
+ENVIRONMENT_FILE = "environment.jsonl"  # where each process of the run trained (training.run.environment)
 INIT_FILE = "init_from.json"  # which policy a fine-tuned run started from (TrainConfig.init_from)
 BEST_DIR, BEST_FILE = "best", "best.json"  # the policy chosen by the validation score, and why
 
@@ -34,7 +38,7 @@ def swap_siblings(target: Path) -> tuple[Path, Path]:
     return target.with_name(f".{target.name}.tmp"), target.with_name(f".{target.name}.old")
 
 
-RUN_ENTRIES = (CONFIG_FILE, LOG_FILE, POLICY_DIR, STATE_DIR, INIT_FILE, BEST_DIR,
+RUN_ENTRIES = (CONFIG_FILE, LOG_FILE, ENVIRONMENT_FILE, POLICY_DIR, STATE_DIR, INIT_FILE, BEST_DIR,
                *(sibling.name for folder in (POLICY_DIR, BEST_DIR) for sibling in swap_siblings(Path(folder))))
 
 
@@ -74,8 +78,9 @@ def load_config(run_dir: Path) -> TrainConfig:
         raise ValueError(f"{path} is damaged: {error}") from None
 
 
-def append_log(run_dir: Path, record: dict) -> None:
-    with (Path(run_dir) / LOG_FILE).open("a") as fh:
+def append_log(run_dir: Path, record: dict, name: str = LOG_FILE) -> None:
+    """Append ``record`` as one JSON line to the run's ``name`` (the metrics log by default)."""
+    with (Path(run_dir) / name).open("a") as fh:
         fh.write(json.dumps(record) + "\n")
 
 
