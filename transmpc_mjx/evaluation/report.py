@@ -24,7 +24,7 @@ RATIO_FLOOR = 1e-9  # below this J_ipopt is round-off (e.g. a straight stretch t
 def write_json(data, file: Path) -> Path:
     file = Path(file)
     file.parent.mkdir(parents=True, exist_ok=True)
-    file.write_text(json.dumps(data, indent=2, sort_keys=False))
+    file.write_text(json.dumps(data, separators=(",", ":")))  # for programs: the Markdown beside it is for reading
     return file
 
 
