@@ -157,12 +157,14 @@ def test_vehicle_within_3_mm_of_the_single_track_ode(evaluated):
 def test_through_jacobian_gives_both_derivatives():
     """The forward-mode wrapper on a cheap step (the analytic vehicle): its reverse-mode gradient
     and its forward-mode Jacobian (what planners take) equal plain differentiation's, for the
-    state and the input, and its value is the step's."""
+    state and the input, and the value and tangent its rule returns are the step's."""
     step = get_plant("vehicle").step
     wrapped = through_jacobian(step)
     weights = jnp.arange(1.0, 7.0)
     s0, u0 = jnp.asarray([0.3, -0.2, 0.1, 4.0, 0.2, 0.1]), jnp.asarray([0.4, 0.05])
-    np.testing.assert_array_equal(wrapped(s0, u0), step(s0, u0))
+    directions = (jnp.asarray([1.0, -2.0, 0.5, 0.3, -0.1, 2.0]), jnp.asarray([0.7, -1.5]))
+    for got, want in zip(jax.jvp(wrapped, (s0, u0), directions), jax.jvp(step, (s0, u0), directions)):
+        np.testing.assert_allclose(got, want, rtol=1e-6)
     want = jax.grad(lambda s, u: weights @ step(s, u), argnums=(0, 1))(s0, u0)
     got = jax.grad(lambda s, u: weights @ wrapped(s, u), argnums=(0, 1))(s0, u0)
     want_forward = jax.jacfwd(step, argnums=(0, 1))(s0, u0)
@@ -203,18 +205,19 @@ def test_the_contact_study_variants_change_what_they_say():
         assert low < wheel / turn[1] < high
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("make, x0", [(make_vehicle_mjx, [0.3, -0.2, 0.1, 4.0, 0.2, 0.1]),
-                                      (make_diffdrive_mjx, [0.3, -0.2, 0.1, 0.5, 0.3, 2.0, 0.4, 0.3])],
-                         ids=["vehicle", "diffdrive"])
+@pytest.mark.parametrize("make, x0", [
+    pytest.param(make_vehicle_mjx, [0.3, -0.2, 0.1, 4.0, 0.2, 0.1], id="vehicle"),  # the GPU default's check in CI
+    pytest.param(make_diffdrive_mjx, [0.3, -0.2, 0.1, 0.5, 0.3, 2.0, 0.4, 0.3], id="diffdrive", marks=pytest.mark.slow)])
 def test_gradient_modes_agree(make, x0):
     """Every ``make_step`` gradient mode gives the same Jacobian of one MJX control step (float64,
     to 1e-9 relative), in reverse mode and, for ``forward``, in forward mode too: they differ in
     what is stored and recomputed, not in the derivative. The
-    robot's wheel law reads the step's start state and its state carries the obstacle. Slow:
-    one compile per mode (about 40 s per robot on 2 idle cores)."""
+    robot's wheel law reads the step's start state and its state carries the obstacle. One
+    compile per mode (about 40 s per robot on 2 idle cores): the robot's case is slow. Each MJX
+    model records the mode it was built with."""
     with jax.enable_x64(True):
         plants = {mode: make(gradient=mode) for mode in GRADIENTS}
+        assert {mode: plant.model.info["gradient"] for mode, plant in plants.items()} == {m: m for m in GRADIENTS}
         s0 = plants["remat"].embed(jnp.asarray(x0))
         u0 = jnp.asarray([0.4, 0.05])
         jacobians = {mode: jax.jit(jax.jacrev(plant.step, argnums=(0, 1)))(s0, u0) for mode, plant in plants.items()}

@@ -19,7 +19,7 @@ from transmpc_mjx.evaluation.obstacles.metrics import clearances
 from transmpc_mjx.evaluation.obstacles.scenarios import make_scenarios
 from transmpc_mjx.evaluation.obstacles.simulation import world_plant, world_state
 from transmpc_mjx.plants import get_plant
-from transmpc_mjx.plants.mjx_plant import MJCF_DIR
+from transmpc_mjx.plants.mjx_plant import MJCF_DIR, default_gradient
 from transmpc_mjx.plants.spec import load_spec_plant
 from transmpc_mjx.references import resolve_path
 
@@ -273,8 +273,8 @@ def test_train_cli_on_a_file_robot_lowers_the_cost(tmp_path):
     assert main(["--plant", str(EXAMPLES / "rover.toml"), "--dynamics", "mjx", "--preset", "tiny", "--steps", "100",
                  "--out", str(out), "--no-summary"]) == 0
     (where,) = [json.loads(line) for line in (out / "environment.jsonl").read_text().splitlines()]
-    assert where["step"] == 0 and where["backend"] == "cpu" and where["mujoco"] == mujoco.__version__
-    assert where["mjx_gradient"] == "remat"  # the CPU's default mode (mjx_plant.default_gradient)
+    assert where["step"] == 0 and where["backend"] == jax.default_backend() and where["mujoco"] == mujoco.__version__
+    assert where["mjx_gradient"] == default_gradient()  # the mode the backend chose, as the model was built
     log = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
     assert log[-1]["eval_cost_per_step"] < log[0]["eval_cost_per_step"]
     closed_loop = [{k: v for k, v in entry.items() if k.startswith("val_J/")} for entry in (log[0], log[-1])]

@@ -144,10 +144,19 @@ GRADIENTS = ("reverse", "remat", "forward")
 
 def default_gradient() -> str:
     """The mode that measured fastest where JAX runs (docs/benchmarks.md, the paper-preset MJX
-    iteration): on a GPU ``"forward"`` (H100: 1.34x remat at batch 2 048, 1.07x at 8 192), on the
-    CPU ``"remat"`` (forward 0.74x there, and never slower than reverse mode, at a fraction of its
-    memory)."""
+    iteration): on a GPU ``"forward"`` (NVIDIA H100: 1.33-1.34x remat at batch 2 048, 1.07x at
+    8 192; ROCm was not measured), on the CPU ``"remat"`` (1.1-1.2x reverse mode, at a fraction of
+    its memory; forward mode there 0.74x reverse)."""
     return "forward" if jax.default_backend() == "gpu" else "remat"
+
+
+def resolve_gradient(gradient: str | None = None) -> str:
+    """The differentiation mode ``make_step(gradient=gradient)`` uses (None: :func:`default_gradient`),
+    recorded in an MJX model's ``info`` and so in each run folder's ``environment.jsonl``."""
+    gradient = default_gradient() if gradient is None else gradient
+    if gradient not in GRADIENTS:
+        raise ValueError(f"gradient {gradient!r} is not one of {GRADIENTS}")
+    return gradient
 
 
 def make_step(model: mujoco.MjModel, ctrl_law: Callable, n_substeps: int, gradient: str | None = None,
@@ -171,9 +180,7 @@ def make_step(model: mujoco.MjModel, ctrl_law: Callable, n_substeps: int, gradie
     Returns:
       the step on ``s = [qpos, qvel, extra]``; ``extra`` is carried through unchanged.
     """
-    gradient = default_gradient() if gradient is None else gradient
-    if gradient not in GRADIENTS:
-        raise ValueError(f"gradient {gradient!r} is not one of {GRADIENTS}")
+    gradient = resolve_gradient(gradient)
     mx = mjx.put_model(model)
     data0 = mjx.make_data(mx)
     nq, nv = model.nq, model.nv
@@ -206,7 +213,8 @@ def through_jacobian(step: Callable) -> Callable:
     def tangent(primals, tangents):
         both = lambda s, u: (step(s, u),) * 2
         (by_state, by_input), s_next = jax.jacfwd(both, argnums=(0, 1), has_aux=True)(*primals)
-        return s_next, by_state @ tangents[0] + by_input @ tangents[1]
+        product = lambda jacobian, tangent: jnp.matmul(jacobian, tangent, precision=jax.lax.Precision.HIGHEST)
+        return s_next, (product(by_state, tangents[0]) + product(by_input, tangents[1])).astype(s_next.dtype)
 
     return wrapped
 

@@ -134,13 +134,11 @@ def environment(trainer: Trainer, step: int) -> dict:
     can depend on at the level of rounding (the backend, and through it the MJX differentiation mode)."""
     record = {"step": step, "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
               "python": platform.python_version(), "jax": jax.__version__, "backend": jax.default_backend(),
-              "devices": sorted({device.device_kind for device in jax.devices()}), "host": platform.machine()}
+              "devices": [device.device_kind for device in jax.devices()], "cpu_architecture": platform.machine()}
     if trainer.plant.dynamics_kind == "mjx":
         import mujoco
 
-        from transmpc_mjx.plants.mjx_plant import default_gradient
-
-        record.update(mujoco=mujoco.__version__, mjx_gradient=default_gradient())
+        record.update(mujoco=mujoco.__version__, mjx_gradient=trainer.plant.model.info["gradient"])
     return record
 
 

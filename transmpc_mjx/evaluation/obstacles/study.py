@@ -1,7 +1,6 @@
 """The obstacle study: every controller on the same scenarios, its metrics and plots."""
 from __future__ import annotations
 
-import json
 from dataclasses import asdict
 from pathlib import Path as FilePath
 
@@ -11,6 +10,7 @@ import numpy as np
 from transmpc_mjx.controller import Controller
 from transmpc_mjx.evaluation.obstacles.metrics import obstacle_metrics, summarise
 from transmpc_mjx.evaluation.obstacles.report import plot_scenario
+from transmpc_mjx.evaluation.report import write_json
 from transmpc_mjx.evaluation.obstacles.scenarios import (DEFAULT_PLANT, N_STEPS, Scenario, make_scenarios,
                                                          obstacle_task)
 from transmpc_mjx.evaluation.obstacles.simulation import on_host, run_controller, same_task, world_plant
@@ -92,7 +92,7 @@ def run_obstacle_study(controllers: dict, n_scenarios: int = 100, seed: int = 0,
             file = out_dir / f"obstacles_{sc.name}.png"
             plot_scenario(plant, sc, {name: runs[i] for name, runs in trajectories.items()}, file)
             result["figures"].append(str(file))
-        (out_dir / "obstacles.json").write_text(json.dumps(result, indent=1))
+        write_json(result, out_dir / "obstacles.json")
     if keep_trajectories:
         result["trajectories"] = trajectories
     return result
