@@ -116,7 +116,8 @@ def load_policy_params(run_dir: Path, template):
 
 
 def _restore_here(path: Path):
-    """The arrays of an orbax folder on this process's default device. orbax would otherwise place
+    """The arrays of an orbax folder on this process's first device (where JAX puts arrays unless
+    ``jax_default_device`` is set). orbax would otherwise place
     each array where it was saved (``_sharding`` names the device), so a policy saved from a GPU
     could not be read on a machine without one ("topology mismatch")."""
     checkpointer = ocp.StandardCheckpointer()
