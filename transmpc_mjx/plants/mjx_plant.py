@@ -151,12 +151,18 @@ def default_gradient() -> str:
 
 
 def resolve_gradient(gradient: str | None = None) -> str:
-    """The differentiation mode ``make_step(gradient=gradient)`` uses (None: :func:`default_gradient`),
-    recorded in an MJX model's ``info`` and so in each run folder's ``environment.jsonl``."""
+    """The differentiation mode ``make_step(gradient=gradient)`` uses (None: :func:`default_gradient`)."""
     gradient = default_gradient() if gradient is None else gradient
     if gradient not in GRADIENTS:
         raise ValueError(f"gradient {gradient!r} is not one of {GRADIENTS}")
     return gradient
+
+
+def step_info(xml, n_substeps: int, gradient: str | None = None, unroll: int = 1) -> dict:
+    """An MJX model's ``info`` for a step built by ``make_step(..., n_substeps, gradient, unroll)``:
+    its MJCF file, sub-steps and differentiation mode (each run folder's ``environment.jsonl``
+    records the mode)."""
+    return {"xml": str(xml), "substeps": n_substeps, "gradient": resolve_gradient(gradient)}
 
 
 def make_step(model: mujoco.MjModel, ctrl_law: Callable, n_substeps: int, gradient: str | None = None,

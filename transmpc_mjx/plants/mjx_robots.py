@@ -12,7 +12,7 @@ import jax.numpy as jnp
 
 from transmpc_mjx.plants import diffdrive, vehicle
 from transmpc_mjx.plants.base import Model, Plant, compose
-from transmpc_mjx.plants.mjx_plant import MJCF_DIR, Ctrl, PlanarBody, load_model, make_step, resolve_gradient
+from transmpc_mjx.plants.mjx_plant import MJCF_DIR, Ctrl, PlanarBody, load_model, make_step, step_info
 
 SUBSTEPS = 10
 V_MIN = 1.0  # m/s: floor on vx in the slip angle
@@ -54,7 +54,7 @@ def vehicle_model(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "vehicle.xml", stee
         u_low=vehicle.U_LOW, u_high=vehicle.U_HIGH, step=make_step(model, tyre_law, n_substeps, **step_options),
         observe=lambda s: jnp.stack(chassis.pose_velocity(s)),
         embed=lambda x: chassis.state(*(x[i] for i in range(6))), state_limits=vehicle.STATE_LIMITS,
-        info={"xml": str(xml), "substeps": n_substeps, "gradient": resolve_gradient(step_options.get("gradient"))})
+        info=step_info(xml, n_substeps, **step_options))
 
 
 def diffdrive_model(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "diffdrive.xml", **step_options) -> Model:
@@ -83,8 +83,7 @@ def diffdrive_model(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "diffdrive.xml", 
         name="diffdrive", kind="mjx", dt=diffdrive.T, state_names=diffdrive.STATE_NAMES,
         input_names=diffdrive.INPUT_NAMES, u_low=diffdrive.U_LOW, u_high=diffdrive.U_HIGH,
         step=make_step(model, wheel_law, n_substeps, **step_options), observe=observe, embed=embed,
-        state_limits=diffdrive.STATE_LIMITS,
-        info={"xml": str(xml), "substeps": n_substeps, "gradient": resolve_gradient(step_options.get("gradient"))})
+        state_limits=diffdrive.STATE_LIMITS, info=step_info(xml, n_substeps, **step_options))
 
 
 def make_vehicle_mjx(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "vehicle.xml", **step_options) -> Plant:

@@ -12,7 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from transmpc_mjx.plants import resolve
+from transmpc_mjx.plants import Plant, resolve
 from transmpc_mjx.plants.naming import TRAINABLE_KINDS
 from transmpc_mjx.policies import Policy, count_parameters, make_policy
 from transmpc_mjx.training import checkpoint, run_folder
@@ -78,7 +78,7 @@ def train(config: TrainConfig, run_dir: str | Path | None = None, resume: bool =
         if plan.restore:
             state = checkpoint.restore_train_state(manager, state)
             run_folder.truncate_log(run_dir, int(state.step))
-        run_folder.append_log(run_dir, environment(trainer, int(state.step)), run_folder.ENVIRONMENT_FILE)
+        run_folder.append_log(run_dir, environment(trainer.plant, int(state.step)), run_folder.ENVIRONMENT_FILE)
     if config.init_from and not (plan is not None and plan.restore):  # a resumed run has its own state
         params, source = initial_policy(config, state.params)
         state = trainer.start_from(state, params)
@@ -129,16 +129,16 @@ def train(config: TrainConfig, run_dir: str | Path | None = None, resume: bool =
     return TrainResult(config=config, policy=policy, params=params, metrics=metrics, state=state)
 
 
-def environment(trainer: Trainer, step: int) -> dict:
+def environment(plant: Plant, step: int) -> dict:
     """Where this process trains from iteration ``step``: what the config does not say but the result
     can depend on at the level of rounding (the backend, and through it the MJX differentiation mode)."""
     record = {"step": step, "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
               "python": platform.python_version(), "jax": jax.__version__, "backend": jax.default_backend(),
               "devices": [device.device_kind for device in jax.devices()], "cpu_architecture": platform.machine()}
-    if trainer.plant.dynamics_kind == "mjx":
+    if plant.dynamics_kind == "mjx":
         import mujoco
 
-        record.update(mujoco=mujoco.__version__, mjx_gradient=trainer.plant.model.info["gradient"])
+        record.update(mujoco=mujoco.__version__, mjx_gradient=plant.model.info["gradient"])
     return record
 
 

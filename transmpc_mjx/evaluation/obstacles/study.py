@@ -10,10 +10,10 @@ import numpy as np
 from transmpc_mjx.controller import Controller
 from transmpc_mjx.evaluation.obstacles.metrics import obstacle_metrics, summarise
 from transmpc_mjx.evaluation.obstacles.report import plot_scenario
-from transmpc_mjx.evaluation.report import write_json
 from transmpc_mjx.evaluation.obstacles.scenarios import (DEFAULT_PLANT, N_STEPS, Scenario, make_scenarios,
                                                          obstacle_task)
 from transmpc_mjx.evaluation.obstacles.simulation import on_host, run_controller, same_task, world_plant
+from transmpc_mjx.evaluation.report import write_json
 from transmpc_mjx.mpc import IpoptMPC
 from transmpc_mjx.plants import Plant, resolve
 from transmpc_mjx.references import extend_rows

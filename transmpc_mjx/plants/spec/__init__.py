@@ -21,7 +21,7 @@ from pathlib import Path
 import jax.numpy as jnp
 
 from transmpc_mjx.plants.base import Model, Plant, Task, compose
-from transmpc_mjx.plants.mjx_plant import resolve_gradient
+from transmpc_mjx.plants.mjx_plant import step_info
 from transmpc_mjx.plants.spec.model import SpecModel
 from transmpc_mjx.plants.spec.schema import PlantSpec, read_spec
 from transmpc_mjx.plants.spec.task import SpecTask
@@ -38,8 +38,7 @@ def load_spec_plant(path: str | Path, **step_options) -> Plant:
     mjx_model = Model(
         name=spec.name, kind="mjx", dt=spec.control_dt, state_names=model.state_names, input_names=spec.actuators,
         u_low=tuple(spec.u_low), u_high=tuple(spec.u_high), step=model.make_step(**step_options),
-        observe=model.observe, embed=model.embed,
-        info={"xml": str(spec.xml), "substeps": spec.substeps, "gradient": resolve_gradient(step_options.get("gradient"))})
+        observe=model.observe, embed=model.embed, info=step_info(spec.xml, spec.substeps, **step_options))
     kind = ("obstacle_avoidance" if spec.obstacle else "path_tracking") if path_task else "setpoint"
     return compose(mjx_model, Task(
         name=spec.name, kind=kind, dt=spec.control_dt, state_names=model.state_names, input_names=spec.actuators,
