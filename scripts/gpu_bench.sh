@@ -12,6 +12,7 @@
 #                   the sub-steps differentiated three ways (reverse = the old default, remat,
 #                   forward), compiled side by side and timed in turn, with a profile of one call each;
 #                   about 120 s, mostly compile
+#   mjx_step_unroll forward mode with and without the sub-step loop unrolled (10 per iteration)
 #   mjx_step_wide   the same at batch 8192 (does the step fill the card at 2048?)
 #   mjx_step_cmdbuf the remat step with XLA command buffers around while loops too (CUDA graphs)
 #   mjx_physics mjx_physics_wide   the physics gradient alone (no policy) at batch 2048 and 8192
@@ -106,6 +107,9 @@ bench train_mjx 110 core python3 benchmarks/train_throughput.py $Q --preset $PRE
   --out "$OUT/train_mjx.json" $LOCK
 bench mjx_step 120 named python3 benchmarks/mjx_step.py $Q --preset $PRESET --variants remat forward \
   $MJX_STEP --profile /tmp/profile_mjx_step --out "$OUT/mjx_step.json" $LOCK
+# the sub-step loop unrolled (10 sub-steps per compiled iteration): fewer loop trips, fusion across sub-steps
+bench mjx_step_unroll 150 named python3 benchmarks/mjx_step.py $Q --preset $PRESET --variants forward forward+unroll10 \
+  $MJX_STEP --out "$OUT/mjx_step_unroll.json" $LOCK
 bench mjx_step_wide 120 named python3 benchmarks/mjx_step.py $Q --preset $PRESET --variants remat forward \
   $MJX_STEP --set batch_size=8192 --out "$OUT/mjx_step_wide.json" $LOCK
 # the remat step with XLA's command buffers (CUDA graphs) also around while loops: the sub-step scan
