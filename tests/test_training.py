@@ -1,10 +1,12 @@
 """Training: the cost falls, checkpoints round-trip, resume equals an uninterrupted run, NaN guard."""
 import dataclasses
 import json
+import os
 import shutil
 
 import jax
 import jax.numpy as jnp
+import jaxlib
 import numpy as np
 import pytest
 
@@ -45,6 +47,7 @@ def test_run_folder_contents(tiny_run):
     assert [r["step"] for r in log] == [m["step"] for m in result.metrics]
     (where,) = [json.loads(line) for line in (run_dir / "environment.jsonl").read_text().splitlines()]
     assert where["step"] == 0 and where["backend"] == jax.default_backend() and where["jax"] == jax.__version__
+    assert where["jaxlib"] == jaxlib.__version__ and where["xla_flags"] == os.environ.get("XLA_FLAGS", "")
     assert "mjx_gradient" not in where  # the analytic model has no differentiation mode to record
 
 

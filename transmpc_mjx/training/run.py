@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 import platform
 import time
 from dataclasses import dataclass
@@ -10,6 +11,7 @@ from typing import Callable
 
 import jax
 import jax.numpy as jnp
+import jaxlib
 import numpy as np
 
 from transmpc_mjx.plants import Plant, resolve
@@ -131,10 +133,13 @@ def train(config: TrainConfig, run_dir: str | Path | None = None, resume: bool =
 
 def environment(plant: Plant, step: int) -> dict:
     """Where this process trains from iteration ``step``: what the config does not say but the result
-    can depend on at the level of rounding (the backend, and through it the MJX differentiation mode)."""
+    can depend on at the level of rounding (the backend, and through it the MJX differentiation mode;
+    the compiler's version and flags; the default matmul precision, which a GPU runs as TF32)."""
     record = {"step": step, "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-              "python": platform.python_version(), "jax": jax.__version__, "backend": jax.default_backend(),
-              "devices": [device.device_kind for device in jax.devices()], "cpu_architecture": platform.machine()}
+              "python": platform.python_version(), "jax": jax.__version__, "jaxlib": jaxlib.__version__,
+              "backend": jax.default_backend(), "devices": [device.device_kind for device in jax.devices()],
+              "cpu_architecture": platform.machine(), "xla_flags": os.environ.get("XLA_FLAGS", ""),
+              "matmul_precision": jax.config.jax_default_matmul_precision or "default"}
     if plant.dynamics_kind == "mjx":
         import mujoco
 
