@@ -275,6 +275,7 @@ def test_train_cli_on_a_file_robot_lowers_the_cost(tmp_path):
     (where,) = [json.loads(line) for line in (out / "environment.jsonl").read_text().splitlines()]
     assert where["step"] == 0 and where["backend"] == jax.default_backend() and where["mujoco"] == mujoco.__version__
     assert where["mjx_gradient"] == default_gradient()  # the mode the backend chose, as the model was built
+    assert where["mjx_unroll"] == 1
     log = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
     assert log[-1]["eval_cost_per_step"] < log[0]["eval_cost_per_step"]
     closed_loop = [{k: v for k, v in entry.items() if k.startswith("val_J/")} for entry in (log[0], log[-1])]

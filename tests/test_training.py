@@ -241,7 +241,8 @@ def test_the_validation_score_leaves_short_horizons_out():
     validation = ValidationSet(labels=("a/N5", "a/N10", "a/N20"), starts=np.zeros((3, 1)), tables=np.zeros((3, 1, 1)),
                                horizons=np.array([5, 10, 20]), ipopt_cost=np.array([1.0, 2.0, 4.0]))
     metrics = validation_metrics(jnp.array([2.0, 2.2, 4.8]), validation)
-    np.testing.assert_allclose([metrics["val_ratio_max"], metrics["val_score"]], [2.0, 1.2])
+    np.testing.assert_allclose([metrics["val_ratio_max"], metrics["val_score"], metrics["val_score_mean"]],
+                               [2.0, 1.2, 1.15])
     assert score_description(validation).endswith("at N = 10, 20")
     short = dataclasses.replace(validation, horizons=np.array([5, 5, 8]))
     assert validation_metrics(jnp.array([2.0, 2.2, 4.8]), short)["val_score"] == pytest.approx(2.0)

@@ -160,9 +160,9 @@ def resolve_gradient(gradient: str | None = None) -> str:
 
 def step_info(xml, n_substeps: int, gradient: str | None = None, unroll: int = 1) -> dict:
     """An MJX model's ``info`` for a step built by ``make_step(..., n_substeps, gradient, unroll)``:
-    its MJCF file, sub-steps and differentiation mode (each run folder's ``environment.jsonl``
-    records the mode)."""
-    return {"xml": str(xml), "substeps": n_substeps, "gradient": resolve_gradient(gradient)}
+    its MJCF file, sub-steps, differentiation mode and loop unrolling (each run folder's
+    ``environment.jsonl`` records the last two: they change a result at the level of rounding)."""
+    return {"xml": str(xml), "substeps": n_substeps, "gradient": resolve_gradient(gradient), "unroll": unroll}
 
 
 def make_step(model: mujoco.MjModel, ctrl_law: Callable, n_substeps: int, gradient: str | None = None,

@@ -143,7 +143,8 @@ def environment(plant: Plant, step: int) -> dict:
     if plant.dynamics_kind == "mjx":
         import mujoco
 
-        record.update(mujoco=mujoco.__version__, mjx_gradient=plant.model.info["gradient"])
+        record.update(mujoco=mujoco.__version__, mjx_gradient=plant.model.info["gradient"],
+                      mjx_unroll=plant.model.info["unroll"])
     return record
 
 
