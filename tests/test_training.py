@@ -245,7 +245,8 @@ def test_the_validation_score_leaves_short_horizons_out():
                                [2.0, 1.2, 1.15])
     assert score_description(validation).endswith("at N = 10, 20")
     short = dataclasses.replace(validation, horizons=np.array([5, 5, 8]))
-    assert validation_metrics(jnp.array([2.0, 2.2, 4.8]), short)["val_score"] == pytest.approx(2.0)
+    short_metrics = validation_metrics(jnp.array([2.0, 2.2, 4.8]), short)
+    assert (short_metrics["val_score"], short_metrics["val_score_mean"]) == pytest.approx((2.0, 4.3 / 3))
     assert score_description(short).endswith("at N = 5, 8")
 
 

@@ -109,7 +109,7 @@ def validation_metrics(costs, validation: ValidationSet) -> dict:
     """Log entries: ``val_J/<path>/N<n>`` per run and, where IPOPT's J is known for every run,
     ``val_ratio`` (mean of J / J_IPOPT), ``val_ratio_max`` (the worst run), ``val_score`` (the
     worst run at N >= :data:`SCORE_MIN_HORIZON`, the selection score) and ``val_score_mean`` (the
-    mean over those runs, which comparisons between runs read: one cell decides the worst)."""
+    mean over those runs: a steadier comparison of two runs than their worst run alone)."""
     metrics = {f"val_J/{label}": costs[i] for i, label in enumerate(validation.labels)}
     if np.all(np.isfinite(validation.ipopt_cost)):
         ratios = costs / jnp.asarray(validation.ipopt_cost, costs.dtype)
