@@ -51,6 +51,16 @@ def test_run_folder_contents(tiny_run):
     assert "mjx_gradient" not in where  # the analytic model has no differentiation mode to record
 
 
+def test_environment_of_a_hand_built_mjx_model_records_what_it_knows(tiny_run):
+    """A user's MJX model built without ``step_info`` has no differentiation facts: they are recorded as unknown."""
+    from transmpc_mjx.training.run import environment
+
+    plant = tiny_run[1].policy.plant
+    hand_built = dataclasses.replace(plant, dynamics_kind="mjx", model=dataclasses.replace(plant.model, info={}))
+    where = environment(hand_built, 0)
+    assert where["mjx_gradient"] is None and where["mjx_unroll"] is None and "mujoco" in where
+
+
 def test_loaded_controller_reproduces_the_trained_policy(tiny_run):
     run_dir, result = tiny_run
     ctrl = load_controller(run_dir)

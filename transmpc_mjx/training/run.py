@@ -143,8 +143,8 @@ def environment(plant: Plant, step: int) -> dict:
     if plant.dynamics_kind == "mjx":
         import mujoco
 
-        record.update(mujoco=mujoco.__version__, mjx_gradient=plant.model.info["gradient"],
-                      mjx_unroll=plant.model.info["unroll"])
+        info = plant.model.info  # a hand-built MJX model may not say how its step is differentiated
+        record.update(mujoco=mujoco.__version__, mjx_gradient=info.get("gradient"), mjx_unroll=info.get("unroll"))
     return record
 
 
