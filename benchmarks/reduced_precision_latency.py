@@ -66,12 +66,6 @@ def quantised(model: onnx.ModelProto, variant: str) -> bytes:
         return target.read_bytes()
 
 
-def spinning(threads: int):
-    options = transmpc_onnx.session_options(threads)
-    options.add_session_config_entry("session.intra_op.allow_spinning", "1")
-    return options
-
-
 class OpenVinoGraph:
     """A graph run by OpenVINO's CPU plugin, called like :class:`transmpc_onnx.Graph`."""
 
@@ -107,7 +101,7 @@ def graph_runner(controller, variant: str, count: int, spin: bool, n: int, data:
     precision = openvino_precision(variant)
     if precision is not None:
         return OpenVinoGraph(data, meta, precision, count)
-    return transmpc_onnx.Graph(data, meta, spinning(count) if spin else transmpc_onnx.session_options(count))
+    return transmpc_onnx.Graph(data, meta, transmpc_onnx.session_options(count, spin=spin))
 
 
 def controllers(controller, horizons, variants, threads):

@@ -133,6 +133,9 @@ def test_cli_timing(tiny_run, tmp_path, capsys):
     assert (tmp_path / "timing.png").is_file()
     code, _, err = run_cli(capsys, "timing", "--checkpoint", run_dir, "--flush-cache-mb", -1, "--out", tmp_path)
     assert code == 2 and "cache flush size must be >= 0 MB" in err
+    code, _, err = run_cli(capsys, "timing", "--checkpoint", run_dir, "--backends", "onnxruntime", "--onnx-spin",
+                           "--out", tmp_path)
+    assert code == 2 and "--onnx-spin needs --onnx-threads 2 or more" in err
 
 
 def test_cli_all_writes_a_report(tiny_run, tmp_path, capsys):

@@ -82,6 +82,23 @@ def test_fixed_shape_graphs_and_folder_loading(exported):
     assert max(max_differences(ctrl, controller, problems).values()) < 1e-5
 
 
+def test_a_spinning_thread_pool_gives_the_same_actions_and_bad_settings_are_refused(exported):
+    """Two busy-waiting intra-op threads (the paper model's fastest CPU setting) change the speed,
+    not the actions; a pool setting that cannot apply is an error, not a silent no-op."""
+    controller, folder = exported
+    pooled = load_controller(folder, backend="onnxruntime", threads=2, spin=True)
+    options = transmpc_onnx.session_options(2, spin=True)
+    assert options.intra_op_num_threads == 2 and options.get_session_config_entry("session.intra_op.allow_spinning") == "1"
+    problems = sample_problems(controller.plant, controller.n_max, pooled.horizons, count=200, seed=2)
+    assert max(max_differences(pooled, controller, problems).values()) < 1e-5
+    for threads, spin, message in [(1, True, "spin needs threads >= 2"), (0, False, "threads must be"),
+                                   (1.5, False, "threads must be")]:
+        with pytest.raises(ValueError, match=message):
+            transmpc_onnx.session_options(threads, spin=spin)
+    with pytest.raises(ValueError, match="backend 'jax' takes its threads from XLA_FLAGS"):
+        load_controller(folder.parent, threads=2)
+
+
 def test_fixed_shape_graph_spends_no_node_on_constants(exported):
     """Per-N graphs carry no all-true mask, no constant select and no identity node, and the
     vehicle's feature scalings are folded into the embedding weights (a runtime pays per node)."""

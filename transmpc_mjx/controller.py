@@ -122,13 +122,17 @@ class HorizonSet:
 LEARNED = (Controller, HorizonSet)
 
 
-def load_controller(path: str | Path, backend: str = "jax", refine_steps: int = 0) -> Controller | HorizonSet:
+def load_controller(path: str | Path, backend: str = "jax", refine_steps: int = 0, threads: int = 1,
+                    spin: bool = False) -> Controller | HorizonSet:
     """The controller trained in run folder ``path`` (``checkpoints/<plant>-<policy>-<preset>``).
 
     ``backend="onnxruntime"``: the same controller run by ONNX Runtime, from a run folder or an
     ONNX export (``transmpc_mjx.deploy.runtime``).
     ``refine_steps``: Gauss-Newton steps on the MPC problem after the network (``transmpc_mjx.refine``;
     JAX backend only); the controller is then named ``<run>+gn<steps>``.
+    ``threads``, ``spin``: ONNX Runtime's intra-op threads and whether they busy-wait
+    (``transmpc_mjx.deploy.transmpc_onnx.session_options``; onnxruntime backend only: JAX's threads
+    are a process-wide XLA setting).
     """
     if isinstance(refine_steps, bool) or not isinstance(refine_steps, int) or refine_steps < 0:
         raise ValueError(f"refine_steps must be a whole number >= 0, got {refine_steps!r}")
@@ -137,9 +141,11 @@ def load_controller(path: str | Path, backend: str = "jax", refine_steps: int = 
     if backend == "onnxruntime":
         from transmpc_mjx.deploy.runtime import load_onnx_controller
 
-        return load_onnx_controller(path)
+        return load_onnx_controller(path, threads=threads, spin=spin)
     if backend != "jax":
         raise ValueError(f"backend must be 'jax' or 'onnxruntime', got {backend!r}")
+    if (threads, spin) != (1, False):
+        raise ValueError("threads and spin set ONNX Runtime's thread pool: backend 'jax' takes its threads from XLA_FLAGS")
     from transmpc_mjx.training import checkpoint, horizon_set, run_folder
 
     path = Path(path)

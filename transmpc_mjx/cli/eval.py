@@ -58,10 +58,10 @@ positive_int = int_at_least(1)
 
 
 # ------------------------------------------------------------------------- controllers and plant
-def load_learned(specs, backend: str = "jax", refine_steps=(0,)) -> dict:
+def load_learned(specs, backend: str = "jax", refine_steps=(0,), **runtime) -> dict:
     """Learned controllers by name from run folders (``ipopt`` entries are skipped), run by
-    ``backend`` ("jax" or "onnxruntime"), each once per count of Gauss-Newton steps in
-    ``refine_steps`` (``run``, ``run+gn1``, ...)."""
+    ``backend`` ("jax" or "onnxruntime"; ``runtime``: its ``threads`` and ``spin``), each once per
+    count of Gauss-Newton steps in ``refine_steps`` (``run``, ``run+gn1``, ...)."""
     from transmpc_mjx import load_controller
 
     controllers = {}
@@ -71,7 +71,7 @@ def load_learned(specs, backend: str = "jax", refine_steps=(0,)) -> dict:
         if not Path(spec).is_dir():
             raise ValueError(f"unknown controller {spec!r}: not a checkpoint folder and not {IPOPT!r}")
         for steps in dict.fromkeys(refine_steps):  # each count once
-            controller = load_controller(spec, backend=backend, refine_steps=steps)
+            controller = load_controller(spec, backend=backend, refine_steps=steps, **runtime)
             if controller.name in controllers:
                 raise ValueError(f"two checkpoints are both named {controller.name!r}: rename one run folder")
             controllers[controller.name] = controller
@@ -182,10 +182,14 @@ def run_timing(args, out: Path) -> str:
     from transmpc_mjx.evaluation.timing import run_timing as study
 
     learned = {}
+    if args.onnx_spin and args.onnx_threads == 1:
+        raise ValueError("--onnx-spin needs --onnx-threads 2 or more: one thread has no worker pool to spin")
+    pool = f" {args.onnx_threads}t{' spin' if args.onnx_spin else ''}" if args.onnx_threads > 1 else ""
     for backend in args.backends:  # each checkpoint once per backend, in the same run as IPOPT
-        suffix = "" if backend == "jax" else f" [{backend}]"
+        suffix = "" if backend == "jax" else f" [{backend}{pool}]"
         steps = args.refine_steps if backend == "jax" else [0]  # the refinement runs in JAX
-        learned.update({name + suffix: c for name, c in load_learned(args.checkpoint, backend, steps).items()})
+        runtime = {} if backend == "jax" else dict(threads=args.onnx_threads, spin=args.onnx_spin)
+        learned.update({name + suffix: c for name, c in load_learned(args.checkpoint, backend, steps, **runtime).items()})
     if not learned:
         raise ValueError(f"{args.command} needs at least one --checkpoint run folder")
     plant, _ = resolve_plant(args.plant, learned)
@@ -237,6 +241,11 @@ def _timing_arguments(p):
                         "(cold caches, as between control steps; default 0: warm caches)")
     p.add_argument("--backends", choices=BACKENDS, nargs="+", default=["jax"],
                    help="time each checkpoint under these backends (e.g. jax onnxruntime)")
+    p.add_argument("--onnx-threads", type=positive_int, default=1,
+                   help="ONNX Runtime's intra-op threads (default: %(default)s, no worker pool)")
+    p.add_argument("--onnx-spin", action="store_true",
+                   help="ONNX Runtime's workers busy-wait between operators (needs --onnx-threads >= 2; "
+                        "faster for small products, keeps the cores busy during a call)")
 
 
 def _refine_argument(p):

@@ -86,9 +86,15 @@ def validate(state, reference, meta: dict, fixed_horizon: int | None = None):
     return state, reference
 
 
-def session_options(threads: int = 1, optimization: str = "all") -> "onnxruntime.SessionOptions":
-    """Batch-1 settings: ``threads`` intra-op threads (1: no thread pool, no spinning), one
-    inter-op thread, sequential execution, and the graph optimisation level."""
+def session_options(threads: int = 1, optimization: str = "all", spin: bool = False) -> "onnxruntime.SessionOptions":
+    """Batch-1 settings: ``threads`` intra-op threads (1: no thread pool), one inter-op thread,
+    sequential execution, and the graph optimisation level. ``spin``: the pool's workers busy-wait
+    between operators instead of sleeping, which is what makes a second thread pay for small
+    products (docs/benchmarks.md), at the price of a core kept busy during each call."""
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        raise ValueError(f"threads must be a whole number >= 1, got {threads!r}")
+    if spin and threads == 1:
+        raise ValueError("spin needs threads >= 2: one thread has no worker pool to spin")
     ort = runtime()
     options = ort.SessionOptions()
     options.intra_op_num_threads = threads
@@ -98,7 +104,7 @@ def session_options(threads: int = 1, optimization: str = "all") -> "onnxruntime
                                         "basic": ort.GraphOptimizationLevel.ORT_ENABLE_BASIC,
                                         "extended": ort.GraphOptimizationLevel.ORT_ENABLE_EXTENDED,
                                         "all": ort.GraphOptimizationLevel.ORT_ENABLE_ALL}[optimization]
-    options.add_session_config_entry("session.intra_op.allow_spinning", "0")
+    options.add_session_config_entry("session.intra_op.allow_spinning", "1" if spin else "0")
     return options
 
 
@@ -194,13 +200,15 @@ def read_graph(model_file, options: "onnxruntime.SessionOptions") -> Graph:
     return Graph(model, meta, options)
 
 
-def load(path, threads: int = 1, optimization: str = "all", check=validate, plant=None) -> OnnxController:
-    """The controller in an ``.onnx`` file or in a folder of them (see the module docstring)."""
+def load(path, threads: int = 1, optimization: str = "all", check=validate, plant=None,
+         spin: bool = False) -> OnnxController:
+    """The controller in an ``.onnx`` file or in a folder of them (see the module docstring);
+    ``threads``, ``optimization``, ``spin``: :func:`session_options`."""
     path = Path(path)
     files = sorted(path.glob("*.onnx")) if path.is_dir() else [path]
     if not files:
         raise ValueError(f"{path}: no .onnx file in this folder")
-    options = session_options(threads, optimization)
+    options = session_options(threads, optimization, spin)
     return assemble([read_graph(f, options) for f in files], check=check, plant=plant)
 
 
