@@ -131,6 +131,8 @@ def main() -> None:
                         help="metres the problems are moved along x for the position check")
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
+    if 1 not in args.threads or "fp32" not in args.variants:
+        parser.error("--threads needs 1 and --variants fp32: the one-thread float32 graph is the accuracy reference")
     controller = load_controller(args.checkpoint)
     plant = controller.plant
     built = controllers(controller, args.horizons, args.variants, args.threads)

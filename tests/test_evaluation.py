@@ -136,6 +136,14 @@ def test_cli_timing(tiny_run, tmp_path, capsys):
     code, _, err = run_cli(capsys, "timing", "--checkpoint", run_dir, "--backends", "onnxruntime", "--onnx-spin",
                            "--out", tmp_path)
     assert code == 2 and "--onnx-spin needs --onnx-threads 2 or more" in err
+    code, _, err = run_cli(capsys, "all", "--checkpoint", run_dir, "--onnx-threads", 2, "--out", tmp_path)
+    assert code == 2 and "add onnxruntime to --backends" in err  # refused before any study runs
+    code, out, _ = run_cli(capsys, "timing", "--checkpoint", run_dir, "--backends", "onnxruntime", "--onnx-threads", 2,
+                           "--onnx-spin", "--horizons", 8, "--calls", 3, "--warmup", 1, "--batch-sizes", 1,
+                           "--out", tmp_path / "pool")
+    assert code == 0, out
+    assert set(json.loads((tmp_path / "pool" / "timing.json").read_text())["controllers"]) == {
+        f"{run_dir.name} [onnxruntime 2t spin]"}
 
 
 def test_cli_all_writes_a_report(tiny_run, tmp_path, capsys):

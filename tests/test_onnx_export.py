@@ -86,11 +86,14 @@ def test_a_spinning_thread_pool_gives_the_same_actions_and_bad_settings_are_refu
     """Two busy-waiting intra-op threads (the paper model's fastest CPU setting) change the speed,
     not the actions; a pool setting that cannot apply is an error, not a silent no-op."""
     controller, folder = exported
-    pooled = load_controller(folder, backend="onnxruntime", threads=2, spin=True)
-    options = transmpc_onnx.session_options(2, spin=True)
-    assert options.intra_op_num_threads == 2 and options.get_session_config_entry("session.intra_op.allow_spinning") == "1"
-    problems = sample_problems(controller.plant, controller.n_max, pooled.horizons, count=200, seed=2)
-    assert max(max_differences(pooled, controller, problems).values()) < 1e-5
+    problems = sample_problems(controller.plant, controller.n_max, range(1, controller.n_max + 1), count=200, seed=2)
+    for pooled in (load_controller(folder, backend="onnxruntime", threads=2, spin=True),
+                   transmpc_onnx.load(folder / "policy.onnx", threads=2, spin=True)):
+        for graph in set(pooled.graphs.values()):
+            options = graph.session.get_session_options()
+            assert options.intra_op_num_threads == 2
+            assert options.get_session_config_entry("session.intra_op.allow_spinning") == "1"
+        assert max(max_differences(pooled, controller, problems).values()) < 1e-5
     for threads, spin, message in [(1, True, "spin needs threads >= 2"), (0, False, "threads must be"),
                                    (1.5, False, "threads must be")]:
         with pytest.raises(ValueError, match=message):

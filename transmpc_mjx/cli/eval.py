@@ -182,8 +182,6 @@ def run_timing(args, out: Path) -> str:
     from transmpc_mjx.evaluation.timing import run_timing as study
 
     learned = {}
-    if args.onnx_spin and args.onnx_threads == 1:
-        raise ValueError("--onnx-spin needs --onnx-threads 2 or more: one thread has no worker pool to spin")
     pool = f" {args.onnx_threads}t{' spin' if args.onnx_spin else ''}" if args.onnx_threads > 1 else ""
     for backend in args.backends:  # each checkpoint once per backend, in the same run as IPOPT
         suffix = "" if backend == "jax" else f" [{backend}{pool}]"
@@ -244,8 +242,9 @@ def _timing_arguments(p):
     p.add_argument("--onnx-threads", type=positive_int, default=1,
                    help="ONNX Runtime's intra-op threads (default: %(default)s, no worker pool)")
     p.add_argument("--onnx-spin", action="store_true",
-                   help="ONNX Runtime's workers busy-wait between operators (needs --onnx-threads >= 2; "
-                        "faster for small products, keeps the cores busy during a call)")
+                   help="ONNX Runtime's workers busy-wait instead of sleeping (needs --onnx-threads >= 2; "
+                        "faster for the paper-size model on a 2-core AVX-512 CPU, slower for small ones; "
+                        "keeps a core busy during and shortly after each call)")
 
 
 def _refine_argument(p):
@@ -395,6 +394,15 @@ def build_parser(prog: str = "transmpc-eval") -> argparse.ArgumentParser:
     return parser
 
 
+def check_onnx_pool(args) -> None:
+    """Refuse ONNX Runtime thread settings that would not apply, before any study runs."""
+    threads, spin = getattr(args, "onnx_threads", 1), getattr(args, "onnx_spin", False)
+    if spin and threads == 1:
+        raise ValueError("--onnx-spin needs --onnx-threads 2 or more: one thread has no worker pool to spin")
+    if (threads, spin) != (1, False) and "onnxruntime" not in args.backends:
+        raise ValueError("--onnx-threads/--onnx-spin set ONNX Runtime's pool: add onnxruntime to --backends")
+
+
 def main(argv=None, prog: str = "transmpc-eval") -> int:
     """Run one sub-command; ``prog`` is how the user called it (reports record the command)."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -406,6 +414,7 @@ def main(argv=None, prog: str = "transmpc-eval") -> int:
 
     named_plant.cache_clear()  # plants are shared within one invocation, not between calls in one process
     try:
+        check_onnx_pool(args)
         text = SUBCOMMANDS[args.command].run(args, out)
     except (ValueError, IpoptFailure) as error:
         print(f"error: {error}", file=sys.stderr)

@@ -13,6 +13,8 @@ mask and the input box are inside the graph. Each ``.onnx`` file has a JSON side
 ``<file>.json`` (names, units, bounds, N_max, the training config and the file's SHA-256); a
 file whose checksum or shapes disagree with its sidecar is refused. A folder may hold one graph
 for every N and/or fixed-shape graphs for single horizons (the latter win for their N).
+``load(path, threads=2, spin=True)`` gives the session a second, busy-waiting thread
+(:func:`session_options`): faster for large models where a core can be spared.
 """
 from __future__ import annotations
 
@@ -89,8 +91,10 @@ def validate(state, reference, meta: dict, fixed_horizon: int | None = None):
 def session_options(threads: int = 1, optimization: str = "all", spin: bool = False) -> "onnxruntime.SessionOptions":
     """Batch-1 settings: ``threads`` intra-op threads (1: no thread pool), one inter-op thread,
     sequential execution, and the graph optimisation level. ``spin``: the pool's workers busy-wait
-    between operators instead of sleeping, which is what makes a second thread pay for small
-    products (docs/benchmarks.md), at the price of a core kept busy during each call."""
+    instead of sleeping, which is what made a second thread pay for the paper-size model's products
+    (docs/benchmarks.md, *Two spinning threads*), at the price of a core kept busy during each call
+    and for a while after it. Each graph's session has its own pool (a folder of per-N graphs
+    loaded with ``threads=2`` starts one worker per graph)."""
     if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
         raise ValueError(f"threads must be a whole number >= 1, got {threads!r}")
     if spin and threads == 1:
