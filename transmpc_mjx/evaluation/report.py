@@ -140,8 +140,9 @@ def timing_markdown(timing: dict) -> str:
                if timing.get("flush_mb") else "every call with warm caches. ")
             + f"Each cell is wall / CPU time (and the "
             f"99th percentile of the wall time): "
-            f"the process CPU time is what a call takes on an idle machine, the wall time also counts other "
-            f"processes' use of the cores.\n\n"
+            f"for a single-threaded call the process CPU time is what it takes on an idle machine, the wall time "
+            f"also counts other processes' use of the cores (a call on an ONNX Runtime thread pool, `2t` in its "
+            f"name, runs on several cores: read its wall time).\n\n"
             + _table(header, rows) + f"\n\nPolicy batch throughput at N = N_max (sequences/s) on "
             f"{timing['throughput_device']}:\n\n" + throughput)
 
