@@ -33,8 +33,8 @@ def is_run_folder(path: Path) -> bool:
     return path.is_dir() and ((path / "config.json").is_file() or (path / MANIFEST).is_file())
 
 
-def load_onnx_controller(path, threads: int = 1, per_horizon: bool = False, attention: str = "fused",
-                         spin: bool = False) -> transmpc_onnx.OnnxController:
+def load_onnx_controller(path, threads: int = 1, spin: bool = False, per_horizon: bool = False,
+                         attention: str = "fused") -> transmpc_onnx.OnnxController:
     """The ONNX Runtime controller of ``path`` (module docstring); ``threads``: intra-op threads,
     ``spin``: busy-waiting workers (:func:`.transmpc_onnx.session_options`). For a run folder,
     ``per_horizon`` and ``attention`` choose the graphs exported (:func:`.onnx_export.graphs_of`)."""
@@ -42,15 +42,15 @@ def load_onnx_controller(path, threads: int = 1, per_horizon: bool = False, atte
     if is_run_folder(path):
         from transmpc_mjx.controller import load_controller
 
-        return onnx_controller(load_controller(path), threads, per_horizon, attention, spin)
+        return onnx_controller(load_controller(path), threads, spin, per_horizon, attention)
     ctrl = transmpc_onnx.load(path, threads=threads, spin=spin)
     ctrl.plant = get_plant(ctrl.meta["plant"], ctrl.meta["dynamics"])
     ctrl.check = package_checks(ctrl.plant)
     return ctrl
 
 
-def onnx_controller(controller, threads: int = 1, per_horizon: bool = False, attention: str = "fused",
-                    spin: bool = False) -> transmpc_onnx.OnnxController:
+def onnx_controller(controller, threads: int = 1, spin: bool = False, per_horizon: bool = False,
+                    attention: str = "fused") -> transmpc_onnx.OnnxController:
     """An in-process Controller or HorizonSet exported in memory and run by ONNX Runtime."""
     from transmpc_mjx.deploy.onnx_export import graphs_of
 

@@ -204,8 +204,8 @@ def read_graph(model_file, options: "onnxruntime.SessionOptions") -> Graph:
     return Graph(model, meta, options)
 
 
-def load(path, threads: int = 1, optimization: str = "all", check=validate, plant=None,
-         spin: bool = False) -> OnnxController:
+def load(path, threads: int = 1, optimization: str = "all", spin: bool = False, check=validate,
+         plant=None) -> OnnxController:
     """The controller in an ``.onnx`` file or in a folder of them (see the module docstring);
     ``threads``, ``optimization``, ``spin``: :func:`session_options`."""
     path = Path(path)
