@@ -11,9 +11,9 @@ per-N graph:
     fp32          the export as shipped (ONNX Runtime)
     int8-all      every MatMul quantised (the attention's projections among them; the
                   attention operator itself has no int8 form for its ONNX attributes)
-    int8-body     only the encoder's wide products (both weight dimensions >= 64): the feature
-                  embedding and the action head, where the inputs' and outputs' range is, stay
-                  float32
+    int8-body     only the wide products (both weight dimensions >= 64), the package's
+                  ``quantize="int8"`` (transmpc_mjx.deploy.quantize): the feature embedding and
+                  the action head's output, where the inputs' and outputs' range is, stay float32
     ov-f32, ov-bf16   the same float32 graph run by OpenVINO's CPU plugin at that inference
                   precision (needs ``pip install openvino``; not a package dependency)
 
@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import tempfile
 from pathlib import Path
 
 import _common as c
@@ -37,33 +36,17 @@ import onnx
 from transmpc_mjx.controller import load_controller
 from transmpc_mjx.deploy import transmpc_onnx
 from transmpc_mjx.deploy.onnx_export import policy_model, sidecar
+from transmpc_mjx.deploy.quantize import MIN_WIDTH, quantize_int8
 from transmpc_mjx.deploy.runtime import package_checks
 from transmpc_mjx.evaluation.closed_loop_study import run_closed_loop
 from transmpc_mjx.evaluation.timing import run_timing
 from transmpc_mjx.export import sample_problems
 
-WIDE = 64  # int8-body quantises products whose weight has both dimensions at least this
-
-
 def quantised(model: onnx.ModelProto, variant: str) -> bytes:
-    """The model with the variant's products in int8 (dynamic quantisation), serialised."""
-    from onnxruntime.quantization import QuantType, quantize_dynamic
-
+    """The model with the variant's products in int8 (the library's dynamic quantisation), serialised."""
     if variant == "fp32":
         return model.SerializeToString()
-    model = onnx.ModelProto.FromString(model.SerializeToString())  # a copy, its nodes named for the choice
-    for i, node in enumerate(model.graph.node):
-        node.name = node.name or f"{node.op_type}_{i}"
-    weights = {init.name: tuple(init.dims) for init in model.graph.initializer}
-    products = [node for node in model.graph.node if node.op_type == "MatMul"]
-    chosen = [node.name for node in products if variant == "int8-all"
-              or all(min(weights.get(name, (0,))) >= WIDE for name in node.input[1:2])]
-    with tempfile.TemporaryDirectory() as folder:
-        source, target = Path(folder) / "fp32.onnx", Path(folder) / "int8.onnx"
-        source.write_bytes(model.SerializeToString())
-        quantize_dynamic(source, target, weight_type=QuantType.QInt8, per_channel=True, nodes_to_quantize=chosen,
-                         op_types_to_quantize=["MatMul"])
-        return target.read_bytes()
+    return quantize_int8(model, min_width=1 if variant == "int8-all" else MIN_WIDTH)[0]
 
 
 class OpenVinoGraph:
@@ -153,7 +136,7 @@ def main() -> None:
               for name, by_path in metrics.items()}
     rounds = [run_timing(plant, built, args.horizons, n_calls=args.calls, batch_sizes=(), progress=False)
               for _ in range(args.rounds)]
-    results = {"wide": WIDE, "action_error_vs_fp32": action_error, "action_error_at_offsets": at_offsets,
+    results = {"wide": MIN_WIDTH, "action_error_vs_fp32": action_error, "action_error_at_offsets": at_offsets,
                "offsets_at_horizon": longest, "closed_loop_J": closed,
                "timing": [{key: r[key] for key in ("machine", "ipopt", "controllers", "ratio")} for r in rounds]}
     c.write_json(args.out / "reduced_precision_latency.json", args, results)

@@ -137,7 +137,7 @@ def test_cli_timing(tiny_run, tmp_path, capsys):
                            "--out", tmp_path)
     assert code == 2 and "--onnx-spin needs --onnx-threads 2 or more" in err
     code, _, err = run_cli(capsys, "all", "--checkpoint", run_dir, "--onnx-threads", 2, "--out", tmp_path)
-    assert code == 2 and "add onnxruntime to --backends" in err  # refused before any study runs
+    assert code == 2 and "add --backends onnxruntime" in err  # refused before any study runs
     code, out, _ = run_cli(capsys, "timing", "--checkpoint", run_dir, "--backends", "onnxruntime", "--onnx-threads", 2,
                            "--onnx-spin", "--horizons", 8, "--calls", 3, "--warmup", 1, "--batch-sizes", 1,
                            "--out", tmp_path / "pool")

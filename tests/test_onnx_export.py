@@ -1,6 +1,7 @@
 """The ONNX export equals the in-process controller, refuses what it should, and drives the loop."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 import subprocess
@@ -18,7 +19,8 @@ from onnx import helper
 from transmpc_mjx import Controller, get_plant, load_controller, make_policy
 from transmpc_mjx.deploy import transmpc_onnx
 from transmpc_mjx.deploy.lowering import Graph, Tensor, lower_jaxpr, prune
-from transmpc_mjx.deploy.onnx_export import IR_VERSION, export_onnx, export_onnx_run, graphs_of, max_differences
+from transmpc_mjx.deploy.onnx_export import (IR_VERSION, action_differences, export_onnx, export_onnx_run, graphs_of,
+                                            max_differences)
 from transmpc_mjx.export import sample_problems
 from transmpc_mjx.training import checkpoint, preset_config, run_folder
 
@@ -48,6 +50,18 @@ def run_dir(tmp_path_factory):
     the export is checked against the controller of the same parameters)."""
     config = preset_config("tiny")
     folder = tmp_path_factory.mktemp("runs") / "vehicle-transmpc-tiny"
+    folder.mkdir()
+    policy = make_policy(config.policy, get_plant(config.plant), config.n_max, **config.model)
+    run_folder.save_config(folder, config)
+    checkpoint.save_policy(folder, noisy(policy.init(jax.random.PRNGKey(0))))
+    return folder
+
+
+@pytest.fixture(scope="module")
+def wide_run_dir(tmp_path_factory):
+    """A run folder like ``run_dir`` whose encoder products are wide enough (64) for int8."""
+    config = dataclasses.replace(preset_config("tiny"), model={"d_embed": 64, "n_heads": 2, "d_ff": 64, "n_layers": 1})
+    folder = tmp_path_factory.mktemp("runs") / "vehicle-transmpc-wide"
     folder.mkdir()
     policy = make_policy(config.policy, get_plant(config.plant), config.n_max, **config.model)
     run_folder.save_config(folder, config)
@@ -100,6 +114,40 @@ def test_a_spinning_thread_pool_gives_the_same_actions_and_bad_settings_are_refu
             transmpc_onnx.session_options(threads, spin=spin)
     with pytest.raises(ValueError, match="backend 'jax' takes its threads from XLA_FLAGS"):
         load_controller(folder.parent, threads=2)
+
+
+def test_int8_export_quantises_the_wide_products_and_stays_close(wide_run_dir, tmp_path):
+    """``quantize="int8"``: the 5 wide products (QKV, attention output, both feed-forward products,
+    the head's hidden product) become integer products, the embeddings and the 2-wide output stay
+    float32; the standalone loader runs it, the sidecar says so, and the actions stay within a
+    small share of the input range (a wrong scale or zero point would be off by tens of percent)."""
+    export_onnx(wide_run_dir, tmp_path, quantize="int8")
+    meta = json.loads((tmp_path / "policy.onnx.json").read_text())
+    assert meta["quantization"]["products_int8"] == 5 and meta["quantization"]["products_float32"] == 3
+    ops = [node.op_type for node in onnx.load(tmp_path / "policy.onnx").graph.node]
+    assert ops.count("MatMulInteger") == 5 and ops.count("MatMul") == 4  # + the frame rotation's product
+    controller, graph = load_controller(wide_run_dir), transmpc_onnx.load(tmp_path)
+    problems = sample_problems(controller.plant, controller.n_max, range(1, controller.n_max + 1), count=300, seed=4)
+    differences = action_differences(graph, controller, problems)
+    assert all(d["mean_rel_half_range"] < 0.02 for d in differences.values()), differences
+    assert all(d["max_abs"] > 1e-4 for d in differences.values()), differences  # it is not the float32 graph
+    float32 = load_controller(wide_run_dir, backend="onnxruntime")
+    int8 = load_controller(wide_run_dir, backend="onnxruntime", quantize="int8")
+    assert float32.meta["quantization"] is None and int8.meta["quantization"] == meta["quantization"]
+    state, reference = problems[8][0][0], problems[8][1][0]
+    np.testing.assert_allclose(int8(state, reference), graph(state, reference), atol=1e-6)  # in memory = on disk
+
+
+def test_int8_settings_that_cannot_apply_are_refused(run_dir, exported):
+    _, folder = exported
+    with pytest.raises(ValueError, match="no product of this policy has a weight with both dimensions >= 64"):
+        load_controller(run_dir, backend="onnxruntime", quantize="int8")  # the tiny model is 16 wide
+    with pytest.raises(ValueError, match="quantize when exporting"):
+        load_controller(folder, backend="onnxruntime", quantize="int8")
+    with pytest.raises(ValueError, match="use backend='onnxruntime'"):
+        load_controller(run_dir, quantize="int8")
+    with pytest.raises(ValueError, match="quantize must be one of"):
+        load_controller(run_dir, backend="onnxruntime", quantize="int4")
 
 
 def test_fixed_shape_graph_spends_no_node_on_constants(exported):
@@ -278,3 +326,26 @@ def test_eval_export_onnx_command(run_dir, tmp_path):
     text = export_onnx_run(run_dir, tmp_path / "timed", count=20, repeats=5)
     assert "| N | JAX controller | ONNX Runtime |" in text
     assert Path(tmp_path / "timed" / "export_onnx.md").is_file()
+
+
+def test_eval_export_onnx_int8_and_the_studies_on_it(wide_run_dir, tmp_path, capsys):
+    """``--quantize int8`` writes an int8 export whose report gives the quantisation's error; the
+    studies run it with ``--onnx-quantize int8`` under its own name; misplaced flags are refused."""
+    from transmpc_mjx.cli.eval import main
+
+    assert main(["export", "--format", "onnx", "--quantize", "int8", "--checkpoint", str(wide_run_dir),
+                 "--out", str(tmp_path / "int8"), "--no-latency"]) == 0
+    result = json.loads((tmp_path / "int8" / "export_onnx.json").read_text())
+    assert result["quantization"]["products_int8"] == 5
+    assert 0 < max(result["mean_diff_rel_half_range"].values()) < 0.02
+    assert "int8 in 5 products" in (tmp_path / "int8" / "export_onnx.md").read_text()
+    assert main(["closed-loop", "--checkpoint", str(wide_run_dir), "--backend", "onnxruntime", "--onnx-quantize",
+                 "int8", "--horizons", "4", "--steps", "20", "--paths", "sine", "--out", str(tmp_path / "cl")]) == 0
+    metrics = json.loads((tmp_path / "cl" / "closed_loop.json").read_text())
+    assert f"{wide_run_dir.name} [onnxruntime int8]" in json.dumps(metrics)
+    capsys.readouterr()
+    for argv, message in [(["export", "--quantize", "int8"], "--quantize applies to --format onnx"),
+                          (["closed-loop", "--onnx-quantize", "int8"], "add --backend onnxruntime"),
+                          (["timing", "--onnx-quantize", "int8"], "add --backends onnxruntime")]:
+        assert main([*argv, "--checkpoint", str(wide_run_dir), "--out", str(tmp_path / "refused")]) == 2
+        assert message in capsys.readouterr().err

@@ -123,7 +123,7 @@ LEARNED = (Controller, HorizonSet)
 
 
 def load_controller(path: str | Path, backend: str = "jax", refine_steps: int = 0, threads: int = 1,
-                    spin: bool = False) -> Controller | HorizonSet:
+                    spin: bool = False, quantize: str | None = None) -> Controller | HorizonSet:
     """The controller trained in run folder ``path`` (``checkpoints/<plant>-<policy>-<preset>``).
 
     ``backend="onnxruntime"``: the same controller run by ONNX Runtime, from a run folder or an
@@ -133,6 +133,8 @@ def load_controller(path: str | Path, backend: str = "jax", refine_steps: int = 
     ``threads``, ``spin``: ONNX Runtime's intra-op threads and whether they busy-wait
     (``transmpc_mjx.deploy.transmpc_onnx.session_options``; onnxruntime backend only: JAX's threads
     are a process-wide XLA setting).
+    ``quantize="int8"``: a run folder exported with its wide products in int8
+    (``transmpc_mjx.deploy.quantize``; onnxruntime backend only).
     """
     if isinstance(refine_steps, bool) or not isinstance(refine_steps, int) or refine_steps < 0:
         raise ValueError(f"refine_steps must be a whole number >= 0, got {refine_steps!r}")
@@ -141,11 +143,13 @@ def load_controller(path: str | Path, backend: str = "jax", refine_steps: int = 
     if backend == "onnxruntime":
         from transmpc_mjx.deploy.runtime import load_onnx_controller
 
-        return load_onnx_controller(path, threads=threads, spin=spin)
+        return load_onnx_controller(path, threads=threads, spin=spin, quantize=quantize)
     if backend != "jax":
         raise ValueError(f"backend must be 'jax' or 'onnxruntime', got {backend!r}")
     if (threads, spin) != (1, False):
         raise ValueError("threads and spin set ONNX Runtime's thread pool: backend 'jax' takes its threads from XLA_FLAGS")
+    if quantize is not None:
+        raise ValueError(f"quantize={quantize!r} sets the ONNX export's precision: use backend='onnxruntime'")
     from transmpc_mjx.training import checkpoint, horizon_set, run_folder
 
     path = Path(path)

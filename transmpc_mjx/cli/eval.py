@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Callable
 
 from transmpc_mjx.cli import catalog
+from transmpc_mjx.deploy.quantize import QUANTIZATIONS
 
 # IPOPT and MUMPS run on one thread; keep the BLAS under them on one too (set before casadi loads).
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
@@ -60,8 +61,8 @@ positive_int = int_at_least(1)
 # ------------------------------------------------------------------------- controllers and plant
 def load_learned(specs, backend: str = "jax", refine_steps=(0,), **runtime) -> dict:
     """Learned controllers by name from run folders (``ipopt`` entries are skipped), run by
-    ``backend`` ("jax" or "onnxruntime"; ``runtime``: its ``threads`` and ``spin``), each once per
-    count of Gauss-Newton steps in ``refine_steps`` (``run``, ``run+gn1``, ...)."""
+    ``backend`` ("jax" or "onnxruntime"; ``runtime``: its ``threads``, ``spin`` and ``quantize``),
+    each once per count of Gauss-Newton steps in ``refine_steps`` (``run``, ``run+gn1``, ...)."""
     from transmpc_mjx import load_controller
 
     controllers = {}
@@ -130,6 +131,18 @@ def host_step(plant):
     return plant.step if plant.dynamics_kind == "contact" else None
 
 
+def learned_on(backend: str, args, refine_steps) -> dict:
+    """The --checkpoint controllers run by ``backend``; ONNX Runtime's with the --onnx-* settings,
+    named ``RUN [onnxruntime<settings>]`` so that one report can hold both backends."""
+    if backend == "jax":
+        return load_learned(args.checkpoint, backend, refine_steps)
+    runtime = dict(threads=args.onnx_threads, spin=args.onnx_spin, quantize=args.onnx_quantize)
+    settings = (f" {args.onnx_threads}t{' spin' if args.onnx_spin else ''}" if args.onnx_threads > 1 else "") + (
+        f" {args.onnx_quantize}" if args.onnx_quantize else "")
+    return {f"{name} [{backend}{settings}]": c for name, c in
+            load_learned(args.checkpoint, backend, refine_steps, **runtime).items()}
+
+
 def _learned_or_fail(args) -> dict:
     learned = load_learned(args.checkpoint, refine_steps=args.refine_steps)
     if not learned:
@@ -164,7 +177,7 @@ def run_closed_loop(args, out: Path) -> str:
     from transmpc_mjx.evaluation.report import write_closed_loop
     from transmpc_mjx.mpc import ipopt_for
 
-    learned = load_learned(args.checkpoint, args.backend, args.refine_steps)
+    learned = learned_on(args.backend, args, args.refine_steps)
     plant, planner = resolve_plant(args.plant, learned, contact_ok=True)
     controllers = dict(learned)
     if args.ipopt or IPOPT in args.checkpoint:
@@ -182,12 +195,8 @@ def run_timing(args, out: Path) -> str:
     from transmpc_mjx.evaluation.timing import run_timing as study
 
     learned = {}
-    pool = f" {args.onnx_threads}t{' spin' if args.onnx_spin else ''}" if args.onnx_threads > 1 else ""
     for backend in args.backends:  # each checkpoint once per backend, in the same run as IPOPT
-        suffix = "" if backend == "jax" else f" [{backend}{pool}]"
-        steps = args.refine_steps if backend == "jax" else [0]  # the refinement runs in JAX
-        runtime = {} if backend == "jax" else dict(threads=args.onnx_threads, spin=args.onnx_spin)
-        learned.update({name + suffix: c for name, c in load_learned(args.checkpoint, backend, steps, **runtime).items()})
+        learned.update(learned_on(backend, args, args.refine_steps if backend == "jax" else [0]))  # refinement: JAX
     if not learned:
         raise ValueError(f"{args.command} needs at least one --checkpoint run folder")
     plant, _ = resolve_plant(args.plant, learned)
@@ -239,12 +248,18 @@ def _timing_arguments(p):
                         "(cold caches, as between control steps; default 0: warm caches)")
     p.add_argument("--backends", choices=BACKENDS, nargs="+", default=["jax"],
                    help="time each checkpoint under these backends (e.g. jax onnxruntime)")
+
+
+def _onnx_arguments(p):
     p.add_argument("--onnx-threads", type=positive_int, default=1,
                    help="ONNX Runtime's intra-op threads (default: %(default)s, no worker pool)")
     p.add_argument("--onnx-spin", action="store_true",
                    help="ONNX Runtime's workers busy-wait instead of sleeping (needs --onnx-threads >= 2; "
                         "faster for the paper-size model on a 2-core AVX-512 CPU, slower for small ones; "
                         "keeps a core busy during and shortly after each call)")
+    p.add_argument("--onnx-quantize", choices=QUANTIZATIONS,
+                   help="ONNX Runtime's graphs with their wide products in int8 (the paper-size model's fastest "
+                        "one-thread form; docs/benchmarks.md); default float32")
 
 
 def _refine_argument(p):
@@ -322,8 +337,10 @@ def run_export(args, out: Path) -> str:
 
             target = out / Path(run).name if len(args.checkpoint) > 1 else out
             sections.append(export_onnx_run(run, target, per_horizon=args.per_horizon, attention=args.attention,
-                                            latency=not args.no_latency))
+                                            latency=not args.no_latency, quantize=args.quantize))
             continue
+        if args.quantize:
+            raise ValueError("--quantize applies to --format onnx (StableHLO artifacts stay float32)")
         if (Path(run) / MANIFEST).is_file():
             raise ValueError(f"{run}: a horizon set exports member by member (give its N<n> folders)")
         target = out / Path(run).name if len(args.checkpoint) > 1 else out
@@ -338,6 +355,9 @@ def _export_arguments(p):
     p.add_argument("--per-horizon", action="store_true", help="onnx: also one fixed-shape graph per N")
     p.add_argument("--attention", choices=("fused", "plain"), default="fused",
                    help="onnx: the Attention operator (opset 23) or MatMul/Softmax (older runtimes)")
+    p.add_argument("--quantize", choices=QUANTIZATIONS,
+                   help="onnx: the wide products (both weight dimensions >= 64) in int8, the rest float32; "
+                        "the report gives the resulting action error (default: float32 throughout)")
     p.add_argument("--no-latency", action="store_true", help="skip the batch-1 latency of the artifacts")
     p.add_argument("--platforms", help="comma-separated backends, e.g. cpu,cuda (default: export.DEFAULT_PLATFORMS)")
 
@@ -361,12 +381,12 @@ SUBCOMMANDS: dict[str, Subcommand] = {
     "accuracy": Subcommand("open-loop accuracy against IPOPT (Fig. 5)",
                            lambda p: (_sweep_argument(p), _accuracy_arguments(p)), run_accuracy),
     "closed-loop": Subcommand("closed-loop tracking on paths (Tables II/III, Fig. 6)",
-                              _closed_loop_arguments, run_closed_loop),
+                              lambda p: (_closed_loop_arguments(p), _onnx_arguments(p)), run_closed_loop),
     "timing": Subcommand("time per control sequence against IPOPT (Fig. 7)",
-                         lambda p: (_sweep_argument(p), _timing_arguments(p)), run_timing),
+                         lambda p: (_sweep_argument(p), _timing_arguments(p), _onnx_arguments(p)), run_timing),
     "all": Subcommand("every study and a report folder",
                       lambda p: (_sweep_argument(p, "--sweep-horizons"), _accuracy_arguments(p),
-                                 _closed_loop_arguments(p), _timing_arguments(p)), run_all),
+                                 _closed_loop_arguments(p), _timing_arguments(p), _onnx_arguments(p)), run_all),
     "export": Subcommand("deployable StableHLO or ONNX artifacts of trained policies", _export_arguments, run_export,
                          refines=False),
     "obstacles": Subcommand("differential-drive obstacle avoidance against IPOPT (Fig. 9)",
@@ -394,13 +414,16 @@ def build_parser(prog: str = "transmpc-eval") -> argparse.ArgumentParser:
     return parser
 
 
-def check_onnx_pool(args) -> None:
-    """Refuse ONNX Runtime thread settings that would not apply, before any study runs."""
+def check_onnx_settings(args) -> None:
+    """Refuse ONNX Runtime settings that would not apply, before any study runs."""
     threads, spin = getattr(args, "onnx_threads", 1), getattr(args, "onnx_spin", False)
+    quantize = getattr(args, "onnx_quantize", None)
     if spin and threads == 1:
         raise ValueError("--onnx-spin needs --onnx-threads 2 or more: one thread has no worker pool to spin")
-    if (threads, spin) != (1, False) and "onnxruntime" not in args.backends:
-        raise ValueError("--onnx-threads/--onnx-spin set ONNX Runtime's pool: add onnxruntime to --backends")
+    backends = {*getattr(args, "backends", []), getattr(args, "backend", None)}
+    if ((threads, spin) != (1, False) or quantize) and "onnxruntime" not in backends:
+        flags = "--backends onnxruntime" if hasattr(args, "backends") else "--backend onnxruntime"
+        raise ValueError(f"--onnx-threads/--onnx-spin/--onnx-quantize set how ONNX Runtime runs: add {flags}")
 
 
 def main(argv=None, prog: str = "transmpc-eval") -> int:
@@ -414,7 +437,7 @@ def main(argv=None, prog: str = "transmpc-eval") -> int:
 
     named_plant.cache_clear()  # plants are shared within one invocation, not between calls in one process
     try:
-        check_onnx_pool(args)
+        check_onnx_settings(args)
         text = SUBCOMMANDS[args.command].run(args, out)
     except (ValueError, IpoptFailure) as error:
         print(f"error: {error}", file=sys.stderr)

@@ -29,6 +29,7 @@ from onnx import helper
 
 from transmpc_mjx.deploy import fusion
 from transmpc_mjx.deploy.lowering import Graph, Tensor, i64, lower_jaxpr, prune
+from transmpc_mjx.deploy.quantize import check_quantize, quantize_int8
 from transmpc_mjx.deploy.transmpc_onnx import FORMAT, sidecar_path
 
 IR_VERSION = 10  # onnx 1.23 writes a newer IR by default, which onnxruntime 1.30 refuses to load
@@ -120,9 +121,10 @@ def _name_output(g: Graph, actions) -> None:
 
 
 def sidecar(controller, model_bytes: bytes, horizons, fixed_shape: bool, attention: str, config: dict | None,
-            name: str) -> dict:
+            name: str, quantization: dict | None = None) -> dict:
     """What a deployment needs to know beside the graph (read by :mod:`.transmpc_onnx`); ``name``
-    is the controller's (a horizon set's, for its members)."""
+    is the controller's (a horizon set's, for its members); ``quantization``: what
+    :func:`.quantize.quantize_int8` did to the graph (None: float32 throughout)."""
     plant, policy = controller.plant, controller.policy
     names = [*plant.state_names, *plant.reference_names, *plant.input_names]
     return {"format": FORMAT, "name": name, "policy": policy.name, "plant": plant.name,
@@ -134,28 +136,35 @@ def sidecar(controller, model_bytes: bytes, horizons, fixed_shape: bool, attenti
             "input_domain": dict(zip(("state", "reference"), (limits.tolist() for limits in plant.input_domain))),
             "inputs": {"state": [plant.n_x], "reference": ["N" if not fixed_shape else int(horizons[0]), plant.n_ref]},
             "outputs": {"actions": ["N" if not fixed_shape else int(horizons[0]), plant.n_u]},
-            "dtype": "float32", "attention": attention, "training_config": config,
+            "dtype": "float32", "quantization": quantization, "attention": attention, "training_config": config,
             "versions": {"onnx": onnx.__version__, "jax": jax.__version__},
             "sha256": hashlib.sha256(model_bytes).hexdigest()}
 
 
-def graphs_of(controller, per_horizon: bool = False, attention: str = "fused", config: dict | None = None):
+def graphs_of(controller, per_horizon: bool = False, attention: str = "fused", config: dict | None = None,
+              quantize: str | None = None):
     """``[(file name, model bytes, sidecar)]`` of a Controller or HorizonSet: one any-N graph, plus a
-    fixed-shape graph per N with ``per_horizon``; fixed-horizon members give their N only."""
+    fixed-shape graph per N with ``per_horizon``; fixed-horizon members give their N only.
+    ``quantize="int8"``: every graph's wide products in int8 (:mod:`.quantize`)."""
     from transmpc_mjx.controller import HorizonSet
 
+    check_quantize(quantize)
     members = controller.members.values() if isinstance(controller, HorizonSet) else [controller]
     out = []
+
+    def add(file_name, member, model, horizons, fixed_shape):
+        data, record = quantize_int8(model) if quantize == "int8" else (model.SerializeToString(), None)
+        out.append((file_name, data, sidecar(member, data, horizons, fixed_shape, attention, config, controller.name,
+                                             record)))
+
     for member in members:
         fixed = member.policy.fixed_horizon
         if fixed is None:
-            model = policy_model(member.policy, member.params, attention=attention).SerializeToString()
-            out.append(("policy.onnx", model, sidecar(member, model, range(1, member.n_max + 1), False, attention,
-                                                      config, controller.name)))
+            add("policy.onnx", member, policy_model(member.policy, member.params, attention=attention),
+                range(1, member.n_max + 1), False)
         for n in [fixed] if fixed is not None else (range(1, member.n_max + 1) if per_horizon else []):
-            model = policy_model(member.policy, member.params, horizon=n, attention=attention).SerializeToString()
-            out.append((f"policy_N{n:02d}.onnx", model, sidecar(member, model, [n], True, attention, config,
-                                                                 controller.name)))
+            add(f"policy_N{n:02d}.onnx", member, policy_model(member.policy, member.params, horizon=n,
+                                                              attention=attention), [n], True)
     return out
 
 
@@ -169,14 +178,15 @@ def run_config(run_dir: Path) -> dict | None:
     return dataclasses.asdict(checkpoint.load_config(run_dir))
 
 
-def export_onnx(run_dir, out_dir, per_horizon: bool = False, attention: str = "fused") -> list[Path]:
+def export_onnx(run_dir, out_dir, per_horizon: bool = False, attention: str = "fused",
+                quantize: str | None = None) -> list[Path]:
     """Write the graphs of run folder ``run_dir`` and their sidecars into ``out_dir``."""
     from transmpc_mjx.controller import load_controller
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
-    for name, model, meta in graphs_of(load_controller(run_dir), per_horizon, attention, run_config(run_dir)):
+    for name, model, meta in graphs_of(load_controller(run_dir), per_horizon, attention, run_config(run_dir), quantize):
         (out_dir / name).write_bytes(model)
         sidecar_path(out_dir / name).write_text(json.dumps(meta, indent=2))
         paths.append(out_dir / name)
@@ -184,11 +194,14 @@ def export_onnx(run_dir, out_dir, per_horizon: bool = False, attention: str = "f
 
 
 # ----------------------------------------------------------------------------- the check
-def max_differences(onnx_controller, controller, problems: dict) -> dict:
-    """``{N: largest |action difference|}`` of the ONNX controller against the in-process one
-    (vmapped over each N's problems) on ``problems`` ``{N: (states, references)}``."""
+def action_differences(onnx_controller, controller, problems: dict) -> dict:
+    """``{N: {"max_abs", "mean_rel_half_range"}}``: the largest |action difference| of the ONNX
+    controller against the in-process one (vmapped over each N's problems) on ``problems``
+    ``{N: (states, references)}``, and the mean difference as a share of each input's half range."""
     from transmpc_mjx.evaluation.accuracy import batched_apply
 
+    plant = controller.plant
+    half_range = (np.asarray(plant.u_high) - np.asarray(plant.u_low)) / 2
     result, applies = {}, {}
     for horizon, (states, references) in problems.items():
         member = controller.at(horizon)  # one compilation per member: the horizon is traced
@@ -196,34 +209,49 @@ def max_differences(onnx_controller, controller, problems: dict) -> dict:
         padded = np.concatenate([references, np.repeat(references[:, -1:], member.n_max - horizon, axis=1)], axis=1)
         expected = np.asarray(apply(member.params, states.astype(np.float32), padded.astype(np.float32),
                                     np.int32(horizon)))[:, :horizon]
-        got = np.stack([onnx_controller(s, r) for s, r in zip(states, references)])
-        result[int(horizon)] = float(np.abs(got - expected).max())
+        difference = np.abs(np.stack([onnx_controller(s, r) for s, r in zip(states, references)]) - expected)
+        result[int(horizon)] = {"max_abs": float(difference.max()),
+                                "mean_rel_half_range": float((difference / half_range).mean())}
     return result
 
 
+def max_differences(onnx_controller, controller, problems: dict) -> dict:
+    """``{N: largest |action difference|}`` (:func:`action_differences`)."""
+    return {n: d["max_abs"] for n, d in action_differences(onnx_controller, controller, problems).items()}
+
+
 def export_onnx_run(run_dir, out_dir, per_horizon: bool = False, attention: str = "fused", count: int = 2000,
-                    repeats: int = 200, latency: bool = True, seed: int = 0) -> str:
+                    repeats: int = 200, latency: bool = True, seed: int = 0, quantize: str | None = None) -> str:
     """``python -m eval export --format onnx``: write the graphs, reload them as a deployment would
     (checksums checked), compare with the in-process controller on ``count`` seeded problems per
-    N, and time both at batch 1 (median and p99); Markdown back, ``export_onnx.json`` beside it."""
+    N, and time both at batch 1 (median and p99); Markdown back, ``export_onnx.json`` beside it.
+    With ``quantize`` the differences are the quantisation's error, reported as such."""
     from transmpc_mjx.controller import load_controller
     from transmpc_mjx.deploy import transmpc_onnx
     from transmpc_mjx.evaluation.timing import call_times
     from transmpc_mjx.export import sample_problems
 
     out_dir = Path(out_dir)
-    files = export_onnx(run_dir, out_dir, per_horizon, attention)
+    files = export_onnx(run_dir, out_dir, per_horizon, attention, quantize)
     controller, onnx_controller = load_controller(run_dir), transmpc_onnx.load(out_dir)
     problems = sample_problems(controller.plant, controller.n_max, onnx_controller.horizons, count=count, seed=seed)
-    diff = max_differences(onnx_controller, controller, problems)
+    diff = action_differences(onnx_controller, controller, problems)
+    largest = max(d["max_abs"] for d in diff.values())
+    mean = max(d["mean_rel_half_range"] for d in diff.values())
+    quantization = onnx_controller.meta["quantization"]
     result = {"run_dir": str(run_dir), "controller": controller.name, "attention": attention,
-              "files": {p.name: p.stat().st_size for p in files}, "problems_per_horizon": count, "seed": seed,
-              "max_abs_diff": diff, "onnxruntime_version": transmpc_onnx.runtime().__version__}
+              "quantization": quantization, "files": {p.name: p.stat().st_size for p in files},
+              "problems_per_horizon": count, "seed": seed, "max_abs_diff": {n: d["max_abs"] for n, d in diff.items()},
+              "mean_diff_rel_half_range": {n: d["mean_rel_half_range"] for n, d in diff.items()},
+              "onnxruntime_version": transmpc_onnx.runtime().__version__}
+    precision = ("float32" if quantization is None else
+                 f"int8 in {quantization['products_int8']} products, float32 in {quantization['products_float32']}")
     lines = [f"## ONNX export of `{controller.name}`", "",
-             f"Graphs in `{out_dir}` ({attention} attention): "
+             f"Graphs in `{out_dir}` ({attention} attention, {precision}): "
              + ", ".join(f"`{name}` {size / 1e3:.1f} kB" for name, size in result["files"].items()) + ".", "",
              f"Largest |action difference| against the in-process controller over {len(diff)} horizons x "
-             f"{count} seeded problems: {max(diff.values()):.3g}."]
+             f"{count} seeded problems: {largest:.3g}; mean difference at most {100 * mean:.3g}% of an input's "
+             "half range (worst N)" + ("." if quantization is None else ": the int8 quantisation's error.")]
     if latency:
         result["latency_us"] = {}
         for horizon, (states, references) in problems.items():

@@ -34,15 +34,19 @@ def is_run_folder(path: Path) -> bool:
 
 
 def load_onnx_controller(path, threads: int = 1, spin: bool = False, per_horizon: bool = False,
-                         attention: str = "fused") -> transmpc_onnx.OnnxController:
+                         attention: str = "fused", quantize: str | None = None) -> transmpc_onnx.OnnxController:
     """The ONNX Runtime controller of ``path`` (module docstring); ``threads``: intra-op threads,
     ``spin``: busy-waiting workers (:func:`.transmpc_onnx.session_options`). For a run folder,
-    ``per_horizon`` and ``attention`` choose the graphs exported (:func:`.onnx_export.graphs_of`)."""
+    ``per_horizon``, ``attention`` and ``quantize`` choose the graphs exported
+    (:func:`.onnx_export.graphs_of`); exported graphs are run as they were written."""
     path = Path(path)
     if is_run_folder(path):
         from transmpc_mjx.controller import load_controller
 
-        return onnx_controller(load_controller(path), threads, spin, per_horizon, attention)
+        return onnx_controller(load_controller(path), threads, spin, per_horizon, attention, quantize)
+    if quantize is not None:
+        raise ValueError(f"{path} holds exported graphs, which run as they were written: quantize when exporting "
+                         "(python -m eval export --format onnx --quantize int8) or load the run folder")
     ctrl = transmpc_onnx.load(path, threads=threads, spin=spin)
     ctrl.plant = get_plant(ctrl.meta["plant"], ctrl.meta["dynamics"])
     ctrl.check = package_checks(ctrl.plant)
@@ -50,10 +54,11 @@ def load_onnx_controller(path, threads: int = 1, spin: bool = False, per_horizon
 
 
 def onnx_controller(controller, threads: int = 1, spin: bool = False, per_horizon: bool = False,
-                    attention: str = "fused") -> transmpc_onnx.OnnxController:
+                    attention: str = "fused", quantize: str | None = None) -> transmpc_onnx.OnnxController:
     """An in-process Controller or HorizonSet exported in memory and run by ONNX Runtime."""
     from transmpc_mjx.deploy.onnx_export import graphs_of
 
     options = transmpc_onnx.session_options(threads, spin=spin)
-    graphs = [transmpc_onnx.Graph(model, meta, options) for _, model, meta in graphs_of(controller, per_horizon, attention)]
+    graphs = [transmpc_onnx.Graph(model, meta, options)
+              for _, model, meta in graphs_of(controller, per_horizon, attention, quantize=quantize)]
     return transmpc_onnx.assemble(graphs, check=package_checks(controller.plant), plant=controller.plant)

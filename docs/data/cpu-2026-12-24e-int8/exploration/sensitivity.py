@@ -1,4 +1,10 @@
-"""Exploration: which of the paper graph's products cost closed-loop J in int8 (any-N graph)."""
+"""Exploration (2026-12-24, before the int8 PLAN): which of the paper graph's products cost closed-loop J in int8.
+
+Any-N graph, one thread; closed loop on the five validation paths at N = 10, 15, 20 and the mean action error
+against the float32 graph on 200 seeded problems (seed 7), for int8-body, each wide product alone in int8, and
+int8-body with each product back in float32.  Run from the repository root:
+    python docs/data/cpu-2026-12-24e-int8/exploration/sensitivity.py > docs/data/cpu-2026-12-24e-int8/exploration/sensitivity.txt
+"""
 import json, sys, tempfile, time
 from pathlib import Path
 import numpy as np, onnx
@@ -49,5 +55,5 @@ for k, cc in ctrls.items():
     worst = max(abs(v - 1) for r in ratios.values() for v in r.values())
     out[k] = {"err": err, "ratios": ratios, "worst": worst}
     print(f"{k:28s} err {np.mean(list(err.values()))*100:.3f}%  worst |J/J32-1| {worst*100:.2f}%  " + " ".join(f"{p[:5]}:" + ",".join(f"{v:.4f}" for v in r.values()) for p, r in ratios.items()), flush=True)
-Path("runs/int8/sens.json").write_text(json.dumps(out, indent=1))
+Path(__file__).with_name("sensitivity.json").write_text(json.dumps(out, indent=1))
 print("closed loop", time.time() - t)
