@@ -116,6 +116,51 @@ def test_cli_closed_loop_with_csv_and_ipopt(tiny_run, tmp_path, capsys):
     assert (tmp_path / "closed_loop_bend.png").is_file()
 
 
+def test_timing_takes_every_n_and_controller_in_turn(tiny_run):
+    """Blocks of BLOCK calls back to back, each N's and controller's in turn (IPOPT's too), so a
+    change of the machine's speed during the run hits every N alike; IPOPT's replay is warm-started
+    exactly as its loop was (the same solves: the same actions)."""
+    from transmpc_mjx.evaluation import timing
+
+    run_dir, _ = tiny_run
+    controller, order, actions = load_controller(run_dir), [], {}
+
+    class Logged:  # a learned controller of another backend that logs each call's horizon
+        n_max, name = controller.n_max, "logged"
+
+        def serves(self, horizon):
+            return True
+
+        def __call__(self, state, reference):
+            order.append(len(reference))
+            return controller(state, reference)
+
+    class Solver(IpoptMPC):  # IPOPT, keeping what each (reset-separated) pass returned
+        def __call__(self, state, reference):
+            u = super().__call__(state, reference)
+            actions.setdefault((id(self), self.passes), []).append(u[0])
+            return u
+
+        def reset(self):
+            super().reset()
+            self.passes = getattr(self, "passes", 0) + 1
+
+    plant = controller.plant
+    original = timing.ipopt_for
+    timing.ipopt_for = lambda plant, n_max, options: Solver(plant, n_max, options)
+    try:
+        timing.run_timing(plant, {"logged": Logged()}, [2, 4], n_calls=2 * timing.BLOCK, n_warmup=0,
+                          batch_sizes=(), progress=False)
+    finally:
+        timing.ipopt_for = original
+    block = timing.BLOCK
+    assert order == [2] * block + [4] * block + [2] * block + [4] * block
+    assert sorted(passes for _, passes in actions) == [1, 1, 2, 2]  # per N: its loop, then the replay after reset
+    for solver, passes in actions:
+        if passes == 2:
+            np.testing.assert_allclose(np.array(actions[solver, 2]), np.array(actions[solver, 1]), atol=1e-8)
+
+
 def test_cli_timing(tiny_run, tmp_path, capsys):
     run_dir, _ = tiny_run
     code, out, _ = run_cli(capsys, "timing", "--checkpoint", run_dir, "--horizons", 2, 8, "--calls", 4,

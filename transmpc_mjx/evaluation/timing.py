@@ -2,11 +2,16 @@
 
 For each horizon, IPOPT (``mpc.ipopt_for``: on the plant's own model) drives the plant along a
 benchmark path, or a reference drawn from a set-point task (``closed_loop_study.reference_runs``),
-so every solve is warm-started from the previous one, as in deployment, and each call is timed; the learned controllers are then
-timed on exactly the same (state, reference) inputs, one call each (jit, batch 1, on the CPU even
-where JAX has an accelerator: IPOPT runs there). Both timings are of the user-facing call, input
-validation included. Medians (and the 99th percentile of the wall time: a control loop feels
-the jitter) drop the first ``n_warmup`` calls. Controllers of other backends (ONNX Runtime,
+so every solve is warm-started from the previous one, as in deployment. Those loops give each
+N's (state, reference) inputs; the timed calls then replay them: IPOPT (one solver per N, so
+each replays its own warm-started sequence) and every learned controller (jit, batch 1, on the
+CPU even where JAX has an accelerator: IPOPT runs there) on exactly the same inputs, in blocks
+of :data:`BLOCK` calls back to back, the blocks of every N and controller taken in turn. A
+change of the machine's speed during the run (a shared or throttled core) then hits every N and
+controller alike instead of one N's block: ratios and the flatness over N are read within the
+same stretch of time. Both timings are of the user-facing call, input validation included.
+Medians (and the 99th percentile of the wall time: a control loop feels the jitter) drop the
+first ``n_warmup`` calls of each. Controllers of other backends (ONNX Runtime,
 ``load_controller(..., backend="onnxruntime")``) are timed the same way; batch throughput is
 measured for the JAX controllers only, on JAX's default device, which the result names.
 
@@ -79,17 +84,18 @@ def call_times(controller, pairs, repeats: int, warmup: int = 5) -> dict:
     return stats([timed_call(controller, x, r)[1] for x, r in calls][warmup:])
 
 
-class _Recorder:
-    """Wraps a controller, timing each call (after ``before()``) and keeping its inputs."""
+BLOCK = 10  # calls back to back per (controller, N) before the next one's turn
 
-    def __init__(self, controller, before=None):
-        self.controller, self.before, self.inputs, self.times = controller, before, [], []
+
+class _Recorder:
+    """Wraps a controller, keeping the inputs of each call."""
+
+    def __init__(self, controller):
+        self.controller, self.inputs = controller, []
 
     def __call__(self, state, reference):
-        actions, times = timed_call(self.controller, state, reference, self.before)
-        self.times.append(times)
         self.inputs.append((np.array(state), np.array(reference)))
-        return actions
+        return self.controller(state, reference)
 
 
 def on_cpu(controller):
@@ -138,23 +144,30 @@ def run_timing(plant: Plant, controllers: dict, horizons, n_calls: int = 100, n_
     n_steps = n_warmup + n_calls
     n_rows = n_steps + max([*horizons, *(c.n_max for c in controllers.values())]) + 1
     label, table, _ = reference_runs(plant, [path] if plant.task.tracks_paths else [], n_rows, draws=1)[0]
-    mpc = ipopt_for(plant, max(horizons), options or IpoptOptions())
     result = {"machine": f"{cpu_name()}, {os.cpu_count()} cores", "throughput_device": str(jax.devices()[0]),
               "horizons": horizons, "n_calls": n_calls, "n_warmup": n_warmup, "path": label, "flush_mb": flush_mb,
               "ipopt": {}, "controllers": {name: {} for name in controllers}, "ratio": {name: {} for name in controllers}}
-    cpu_controllers = {name: on_cpu(c) for name, c in controllers.items()}
-    for horizon in tqdm(horizons, desc="timing", unit="N", disable=not progress):
-        mpc.reset()
-        recorder = _Recorder(mpc, flush)
+    solvers = {horizon: ipopt_for(plant, max(horizons), options or IpoptOptions()) for horizon in horizons}
+    inputs = {}
+    for horizon, solver in tqdm(solvers.items(), desc="IPOPT loops", unit="N", disable=not progress):
+        recorder = _Recorder(solver)
         simulate_controller(plant, recorder, table, horizon, n_steps)
-        ipopt = result["ipopt"][horizon] = stats(recorder.times[n_warmup:])
-        with jax.default_device(jax.devices("cpu")[0]):
-            for name, controller in cpu_controllers.items():
-                if controller.serves(horizon):
-                    policy = stats([timed_call(controller, x, r, flush)[1] for x, r in recorder.inputs][n_warmup:])
-                    result["controllers"][name][horizon] = policy
-                    result["ratio"][name][horizon] = {k: ipopt[k] / policy[k] for k in policy}
-    states = np.stack([x for x, _ in recorder.inputs])
+        inputs[horizon] = recorder.inputs
+        solver.reset()  # the timed replay starts as the loop did
+    cpu_controllers = {name: on_cpu(c) for name, c in controllers.items()}
+    timed = [(None, h, solvers[h]) for h in horizons]  # None: IPOPT
+    timed += [(name, h, c) for h in horizons for name, c in cpu_controllers.items() if c.serves(h)]
+    times = {(name, h): [] for name, h, _ in timed}
+    with jax.default_device(jax.devices("cpu")[0]):
+        for start in tqdm(range(0, n_steps, BLOCK), desc="timing", unit="block", disable=not progress):
+            for name, horizon, controller in timed:
+                times[name, horizon] += [timed_call(controller, x, r, flush)[1]
+                                         for x, r in inputs[horizon][start:start + BLOCK]]
+    for (name, horizon), calls in times.items():
+        (result["ipopt"] if name is None else result["controllers"][name])[horizon] = stats(calls[n_warmup:])
+    for name, by_horizon in result["controllers"].items():
+        result["ratio"][name] = {h: {k: result["ipopt"][h][k] / t[k] for k in t} for h, t in by_horizon.items()}
+    states = np.stack([x for x, _ in inputs[horizons[-1]]])
     result["throughput"] = {
         name: throughput(controller, states, np.stack([table[k + 1: k + 1 + controller.n_max] for k in range(n_steps)]),
                          batch_sizes)
