@@ -153,7 +153,7 @@ def test_timing_takes_every_n_and_controller_in_turn(tiny_run):
                           batch_sizes=(), progress=False)
     finally:
         timing.ipopt_for = original
-    block = timing.BLOCK
+    block = timing.BLOCK + timing.BLOCK_WARMUP  # a learned controller's block: its untimed opening calls too
     assert order == [2] * block + [4] * block + [2] * block + [4] * block
     assert sorted(passes for _, passes in actions) == [1, 1, 2, 2]  # per N: its loop, then the replay after reset
     for solver, passes in actions:

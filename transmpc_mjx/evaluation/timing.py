@@ -6,7 +6,8 @@ so every solve is warm-started from the previous one, as in deployment. Those lo
 N's (state, reference) inputs; the timed calls then replay them: IPOPT (one solver per N, so
 each replays its own warm-started sequence) and every learned controller (jit, batch 1, on the
 CPU even where JAX has an accelerator: IPOPT runs there) on exactly the same inputs, in blocks
-of :data:`BLOCK` calls back to back, the blocks of every N and controller taken in turn. A
+of :data:`BLOCK` calls back to back (a learned controller's opened by :data:`BLOCK_WARMUP`
+untimed calls), the blocks of every N and controller taken in turn. A
 change of the machine's speed during the run (a shared or throttled core) then hits every N and
 controller alike instead of one N's block: ratios and the flatness over N are read within the
 same stretch of time. Both timings are of the user-facing call, input validation included.
@@ -84,7 +85,13 @@ def call_times(controller, pairs, repeats: int, warmup: int = 5) -> dict:
     return stats([timed_call(controller, x, r)[1] for x, r in calls][warmup:])
 
 
-BLOCK = 10  # calls back to back per (controller, N) before the next one's turn
+BLOCK = 10  # timed calls back to back per (controller, N) before the next one's turn
+# Untimed calls that open each learned controller's block, on the block's first input: after
+# another program ran (or the core idled for 50 ms) the first calls of the paper-size ONNX graph
+# took 2-4x as long for about 2 ms on the 2-core EPYC (docs/benchmarks.md), so a block of 10
+# would time that transient where the project measures calls back to back. IPOPT gets none: a
+# repeated solve would be warm-started from itself; its 2-5 ms calls outlast the transient.
+BLOCK_WARMUP = 10
 
 
 class _Recorder:
@@ -155,14 +162,16 @@ def run_timing(plant: Plant, controllers: dict, horizons, n_calls: int = 100, n_
         inputs[horizon] = recorder.inputs
         solver.reset()  # the timed replay starts as the loop did
     cpu_controllers = {name: on_cpu(c) for name, c in controllers.items()}
-    timed = [(None, h, solvers[h]) for h in horizons]  # None: IPOPT
-    timed += [(name, h, c) for h in horizons for name, c in cpu_controllers.items() if c.serves(h)]
+    timed = [(name, h, c) for h in horizons  # per N: IPOPT (None), then the learned controllers
+             for name, c in [(None, solvers[h]), *cpu_controllers.items()] if name is None or c.serves(h)]
     times = {(name, h): [] for name, h, _ in timed}
     with jax.default_device(jax.devices("cpu")[0]):
         for start in tqdm(range(0, n_steps, BLOCK), desc="timing", unit="block", disable=not progress):
             for name, horizon, controller in timed:
-                times[name, horizon] += [timed_call(controller, x, r, flush)[1]
-                                         for x, r in inputs[horizon][start:start + BLOCK]]
+                block = inputs[horizon][start:start + BLOCK]
+                for _ in range(0 if name is None else BLOCK_WARMUP):
+                    controller(*block[0])
+                times[name, horizon] += [timed_call(controller, x, r, flush)[1] for x, r in block]
     for (name, horizon), calls in times.items():
         (result["ipopt"] if name is None else result["controllers"][name])[horizon] = stats(calls[n_warmup:])
     for name, by_horizon in result["controllers"].items():
