@@ -2,7 +2,7 @@
 # One GPU session spread over several device calls (the machine stays warm between them).
 #   bash scripts/gpu_session.sh start SECONDS_OF_THIS_CALL TRAINING_DEADLINE_SECONDS
 #       install the wheels, run the benchmarks on the quiet GPU (scripts/gpu_bench.sh), then start
-#       every lane of scripts/gpu_jobs.txt in the background (setsid: it outlives this call), each
+#       every lane of the job list $JOBS in the background (setsid: it outlives this call), each
 #       lane's runs one after another, all of them time-limited to end by the deadline (counted
 #       from now); pack what exists into $OUT shortly before this call's time is up.
 #       A job named @select runs scripts/select_recipe.py (its arguments follow) and waits for it;
@@ -10,6 +10,9 @@
 #   bash scripts/gpu_session.sh pack SECONDS_OF_THIS_CALL
 #       wait until every lane is done or the call's time is nearly up, then pack into $OUT; with
 #       BENCH_AFTER="mlp bigru ..." and every lane done, first run those benchmarks on the quiet card.
+# A job list ($JOBS; one per GPU session in docs/data/gpu-job-lists/, committed before the session) has one job
+# per line, "LANE NAME TRAIN-ARGUMENTS" (python -m train's arguments); '#' lines are comments. Lanes run side
+# by side on the one GPU, each lane's jobs in order.
 # Runs live in /tmp/gpu_runs/<name>/ (config, log, policy, stdout, command); train_state stays behind.
 # $OUT receives runs-<i>.tgz (every run without its train_state, split to fit the 16 MB file limit) and bench.tgz.
 # Size: the device takes a working tree of at most 64 MiB. The committed checkpoints (~37 MB) plus
@@ -20,7 +23,8 @@
 set -u
 MODE=$1; CALL_SECONDS=$2
 export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1 OUT=${OUT:-/tmp/out} XLA_PYTHON_CLIENT_PREALLOCATE=false
-RUNS=${RUNS:-/tmp/gpu_runs}; JOBS=${JOBS:-scripts/gpu_jobs.txt}; mkdir -p $RUNS
+RUNS=${RUNS:-/tmp/gpu_runs}; JOBS=${JOBS:?set JOBS to a job list, e.g. docs/data/gpu-job-lists/gpu_jobs_2026-12-24c.txt}
+mkdir -p $RUNS
 CALL_START=$(date +%s)
 
 lane() {  # lane NUMBER DEADLINE_EPOCH: run this lane's jobs in order
