@@ -132,13 +132,15 @@ def test_timing_takes_every_n_and_controller_in_turn(tiny_run):
             return True
 
         def __call__(self, state, reference):
-            order.append(len(reference))
+            order.append(("logged", len(reference)))
             return controller(state, reference)
 
     class Solver(IpoptMPC):  # IPOPT, keeping what each (reset-separated) pass returned
         def __call__(self, state, reference):
             u = super().__call__(state, reference)
             actions.setdefault((id(self), self.passes), []).append(u[0])
+            if self.passes == 2:  # the timed replay
+                order.append(("ipopt", len(reference)))
             return u
 
         def reset(self):
@@ -149,12 +151,14 @@ def test_timing_takes_every_n_and_controller_in_turn(tiny_run):
     original = timing.ipopt_for
     timing.ipopt_for = lambda plant, n_max, options: Solver(plant, n_max, options)
     try:
-        timing.run_timing(plant, {"logged": Logged()}, [2, 4], n_calls=2 * timing.BLOCK, n_warmup=0,
-                          batch_sizes=(), progress=False)
+        result = timing.run_timing(plant, {"logged": Logged()}, [2, 4], n_calls=2 * timing.BLOCK, n_warmup=0,
+                                   batch_sizes=(), progress=False)
     finally:
         timing.ipopt_for = original
-    block = timing.BLOCK + timing.BLOCK_WARMUP  # a learned controller's block: its untimed opening calls too
-    assert order == [2] * block + [4] * block + [2] * block + [4] * block
+    ipopt, learned = timing.BLOCK, timing.BLOCK + timing.BLOCK_WARMUP  # a learned block opens with untimed calls
+    round_ = [*[("ipopt", 2)] * ipopt, *[("logged", 2)] * learned, *[("ipopt", 4)] * ipopt, *[("logged", 4)] * learned]
+    assert order == round_ * 2
+    assert result["block"] == timing.BLOCK and set(result["ipopt_first_in_block"]) == {2, 4}
     assert sorted(passes for _, passes in actions) == [1, 1, 2, 2]  # per N: its loop, then the replay after reset
     for solver, passes in actions:
         if passes == 2:

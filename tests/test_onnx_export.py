@@ -19,8 +19,7 @@ from onnx import helper
 from transmpc_mjx import Controller, get_plant, load_controller, make_policy
 from transmpc_mjx.deploy import transmpc_onnx
 from transmpc_mjx.deploy.lowering import Graph, Tensor, lower_jaxpr, prune
-from transmpc_mjx.deploy.onnx_export import (IR_VERSION, action_differences, export_onnx, export_onnx_run, graphs_of,
-                                            max_differences)
+from transmpc_mjx.deploy.onnx_export import IR_VERSION, action_differences, export_onnx, export_onnx_run, graphs_of
 from transmpc_mjx.export import sample_problems
 from transmpc_mjx.training import checkpoint, preset_config, run_folder
 
@@ -30,6 +29,11 @@ BAD_INPUTS = [  # (state, reference): shapes, horizon out of range, NaN and inf,
     (np.ones(6), np.full((3, 4), np.inf)), (np.array([1e12, 0, 0, 5, 0, 0]), np.ones((3, 4))),
     (np.ones(6), np.full((3, 4), -1e12)),
 ]
+
+
+def max_differences(onnx_controller, controller, problems) -> dict:
+    """``{N: largest |action difference|}`` of the two controllers on ``problems``."""
+    return {n: d["max_abs"] for n, d in action_differences(onnx_controller, controller, problems).items()}
 
 
 def noisy(params):
@@ -138,8 +142,16 @@ def test_int8_export_quantises_the_wide_products_and_stays_close(wide_run_dir, t
     np.testing.assert_allclose(int8(state, reference), graph(state, reference), atol=1e-6)  # in memory = on disk
 
 
-def test_int8_settings_that_cannot_apply_are_refused(run_dir, exported):
+def test_int8_settings_that_cannot_apply_are_refused(run_dir, wide_run_dir, exported, tmp_path):
     _, folder = exported
+    export_onnx(wide_run_dir, tmp_path / "both", per_horizon=True)
+    with pytest.raises(ValueError, match=r"holds other graphs \(policy_N01.onnx"):
+        export_onnx(wide_run_dir, tmp_path / "both", quantize="int8")  # float32 per-N graphs would win on load
+    export_onnx(wide_run_dir, tmp_path / "int8", quantize="int8")
+    shutil.copy(tmp_path / "both" / "policy_N03.onnx", tmp_path / "int8")
+    shutil.copy(tmp_path / "both" / "policy_N03.onnx.json", tmp_path / "int8")
+    with pytest.raises(ValueError, match="differ in precision"):
+        transmpc_onnx.load(tmp_path / "int8")
     with pytest.raises(ValueError, match="no product of this policy has a weight with both dimensions >= 64"):
         load_controller(run_dir, backend="onnxruntime", quantize="int8")  # the tiny model is 16 wide
     with pytest.raises(ValueError, match="quantize when exporting"):
@@ -340,9 +352,11 @@ def test_eval_export_onnx_int8_and_the_studies_on_it(wide_run_dir, tmp_path, cap
     assert 0 < max(result["mean_diff_rel_half_range"].values()) < 0.02
     assert "int8 in 5 products" in (tmp_path / "int8" / "export_onnx.md").read_text()
     assert main(["closed-loop", "--checkpoint", str(wide_run_dir), "--backend", "onnxruntime", "--onnx-quantize",
-                 "int8", "--horizons", "4", "--steps", "20", "--paths", "sine", "--out", str(tmp_path / "cl")]) == 0
+                 "none", "int8", "--horizons", "4", "--steps", "20", "--paths", "sine", "--out", str(tmp_path / "cl")]) == 0
     metrics = json.loads((tmp_path / "cl" / "closed_loop.json").read_text())
-    assert f"{wide_run_dir.name} [onnxruntime int8]" in json.dumps(metrics)
+    assert set(metrics) == {f"{wide_run_dir.name} [onnxruntime]", f"{wide_run_dir.name} [onnxruntime int8]"}
+    runs = [metrics[name]["sine"]["4"]["J"] for name in sorted(metrics)]
+    assert runs[0] != runs[1]  # two precisions, two closed loops
     capsys.readouterr()
     for argv, message in [(["export", "--quantize", "int8"], "--quantize applies to --format onnx"),
                           (["closed-loop", "--onnx-quantize", "int8"], "add --backend onnxruntime"),

@@ -32,6 +32,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 IPOPT = "ipopt"
+FLOAT32 = "none"  # --onnx-quantize's value for the float32 graph
 BACKENDS = ("jax", "onnxruntime")
 DEFAULT_PATHS = ("sine", "dlc")
 
@@ -136,11 +137,15 @@ def learned_on(backend: str, args, refine_steps) -> dict:
     named ``RUN [onnxruntime<settings>]`` so that one report can hold both backends."""
     if backend == "jax":
         return load_learned(args.checkpoint, backend, refine_steps)
-    runtime = dict(threads=args.onnx_threads, spin=args.onnx_spin, quantize=args.onnx_quantize)
-    settings = (f" {args.onnx_threads}t{' spin' if args.onnx_spin else ''}" if args.onnx_threads > 1 else "") + (
-        f" {args.onnx_quantize}" if args.onnx_quantize else "")
-    return {f"{name} [{backend}{settings}]": c for name, c in
-            load_learned(args.checkpoint, backend, refine_steps, **runtime).items()}
+    pool = f" {args.onnx_threads}t{' spin' if args.onnx_spin else ''}" if args.onnx_threads > 1 else ""
+    learned = {}
+    for precision in args.onnx_quantize:  # each checkpoint once per precision: float32 and int8 side by side
+        quantize = None if precision == FLOAT32 else precision
+        runtime = dict(threads=args.onnx_threads, spin=args.onnx_spin, quantize=quantize)
+        suffix = f" [{backend}{pool}{'' if quantize is None else ' ' + quantize}]"
+        learned.update({name + suffix: c for name, c in
+                        load_learned(args.checkpoint, backend, refine_steps, **runtime).items()})
+    return learned
 
 
 def _learned_or_fail(args) -> dict:
@@ -257,9 +262,10 @@ def _onnx_arguments(p):
                    help="ONNX Runtime's workers busy-wait instead of sleeping (needs --onnx-threads >= 2; "
                         "faster for the paper-size model on a 2-core AVX-512 CPU, slower for small ones; "
                         "keeps a core busy during and shortly after each call)")
-    p.add_argument("--onnx-quantize", choices=QUANTIZATIONS,
-                   help="ONNX Runtime's graphs with their wide products in int8 (the paper-size model's fastest "
-                        "one-thread form; docs/benchmarks.md); default float32")
+    p.add_argument("--onnx-quantize", choices=(FLOAT32, *QUANTIZATIONS), nargs="+", default=[FLOAT32],
+                   help="ONNX Runtime's graphs in float32 and/or with their wide products in int8 (the paper-size "
+                        "model's fastest one-thread form; docs/benchmarks.md); several values run each checkpoint "
+                        "once per value (default: %(default)s)")
 
 
 def _refine_argument(p):
@@ -417,7 +423,7 @@ def build_parser(prog: str = "transmpc-eval") -> argparse.ArgumentParser:
 def check_onnx_settings(args) -> None:
     """Refuse ONNX Runtime settings that would not apply, before any study runs."""
     threads, spin = getattr(args, "onnx_threads", 1), getattr(args, "onnx_spin", False)
-    quantize = getattr(args, "onnx_quantize", None)
+    quantize = getattr(args, "onnx_quantize", [FLOAT32]) != [FLOAT32]
     if spin and threads == 1:
         raise ValueError("--onnx-spin needs --onnx-threads 2 or more: one thread has no worker pool to spin")
     backends = {*getattr(args, "backends", []), getattr(args, "backend", None)}

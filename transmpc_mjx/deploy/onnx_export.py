@@ -184,9 +184,14 @@ def export_onnx(run_dir, out_dir, per_horizon: bool = False, attention: str = "f
     from transmpc_mjx.controller import load_controller
 
     out_dir = Path(out_dir)
+    graphs = graphs_of(load_controller(run_dir), per_horizon, attention, run_config(run_dir), quantize)
+    others = sorted(f.name for f in out_dir.glob("*.onnx") if f.name not in {name for name, _, _ in graphs})
+    if others:  # a folder loads every graph in it: an older export's graphs would serve their N instead
+        raise ValueError(f"{out_dir} holds other graphs ({', '.join(others)}) that a load of the folder would mix "
+                         "with this export: export into an empty folder")
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
-    for name, model, meta in graphs_of(load_controller(run_dir), per_horizon, attention, run_config(run_dir), quantize):
+    for name, model, meta in graphs:
         (out_dir / name).write_bytes(model)
         sidecar_path(out_dir / name).write_text(json.dumps(meta, indent=2))
         paths.append(out_dir / name)
@@ -213,11 +218,6 @@ def action_differences(onnx_controller, controller, problems: dict) -> dict:
         result[int(horizon)] = {"max_abs": float(difference.max()),
                                 "mean_rel_half_range": float((difference / half_range).mean())}
     return result
-
-
-def max_differences(onnx_controller, controller, problems: dict) -> dict:
-    """``{N: largest |action difference|}`` (:func:`action_differences`)."""
-    return {n: d["max_abs"] for n, d in action_differences(onnx_controller, controller, problems).items()}
 
 
 def export_onnx_run(run_dir, out_dir, per_horizon: bool = False, attention: str = "fused", count: int = 2000,

@@ -221,6 +221,10 @@ def assemble(graphs: list[Graph], check=validate, plant=None) -> OnnxController:
     shapes = {(g.meta["plant"], g.meta["n_max"], g.meta["n_x"], g.meta["n_ref"], g.meta["n_u"]) for g in graphs}
     if len(shapes) != 1:
         raise ValueError(f"these graphs belong to different plants or N_max: {sorted(shapes)}")
+    precisions = {json.dumps(g.meta.get("quantization")) for g in graphs}
+    if len(precisions) != 1:
+        raise ValueError(f"these graphs differ in precision (quantization {sorted(precisions)}): export them again, "
+                         "into one folder per precision")
     served: dict[int, Graph] = {}
     for graph in sorted(graphs, key=lambda g: g.meta["fixed_shape"]):  # fixed-shape graphs last: they win
         served.update({n: graph for n in graph.meta["horizons"]})

@@ -133,8 +133,14 @@ def timing_markdown(timing: dict) -> str:
     batches = sorted({b for per_b in timing["throughput"].values() for b in per_b})
     throughput = _table(["controller", *[f"batch {b}" for b in batches]],
                         [[c, *[f"{per_b[b]:.4g}" for b in batches]] for c, per_b in timing["throughput"].items()])
-    return (f"## Run time\n\nMedian over {timing['n_calls']} calls after {timing['n_warmup']} warm-up calls, "
-            f"inputs from IPOPT's closed loop on `{timing['path']}` (IPOPT warm-started). IPOPT and the policies "
+    first = timing.get("ipopt_first_in_block", {})
+    first_solves = ("\n\nIPOPT's first solve of each block (after other work, no warm-up), median wall time [ms]: "
+                    + ", ".join(f"N = {n}: {1e3 * t['wall']:.3f}" for n, t in first.items()) + "." if first else "")
+    blocks = (f" timed in blocks of {timing['block']} calls back to back, each N's and controller's in turn (each "
+              f"policy block opened by {timing['block_warmup']} untimed calls; IPOPT replays its loop)"
+              if "block" in timing else "")
+    return (f"## Run time\n\nMedian over {timing['n_calls']} calls after the first {timing['n_warmup']}, "
+            f"inputs from IPOPT's closed loop on `{timing['path']}` (IPOPT warm-started),{blocks}. IPOPT and the policies "
             f"(batch 1) in the same run on the CPU: {timing['machine']}; "
             + (f"before every timed call a {timing['flush_mb']:g} MB buffer was read (cold caches). "
                if timing.get("flush_mb") else "every call with warm caches. ")
@@ -143,7 +149,7 @@ def timing_markdown(timing: dict) -> str:
             f"for a single-threaded call the process CPU time is what it takes on an idle machine, the wall time "
             f"also counts other processes' use of the cores (a call on an ONNX Runtime thread pool, `2t` in its "
             f"name, runs on several cores: read its wall time).\n\n"
-            + _table(header, rows) + f"\n\nPolicy batch throughput at N = N_max (sequences/s) on "
+            + _table(header, rows) + first_solves + f"\n\nPolicy batch throughput at N = N_max (sequences/s) on "
             f"{timing['throughput_device']}:\n\n" + throughput)
 
 

@@ -88,9 +88,10 @@ def call_times(controller, pairs, repeats: int, warmup: int = 5) -> dict:
 BLOCK = 10  # timed calls back to back per (controller, N) before the next one's turn
 # Untimed calls that open each learned controller's block, on the block's first input: after
 # another program ran (or the core idled for 50 ms) the first calls of the paper-size ONNX graph
-# took 2-4x as long for about 2 ms on the 2-core EPYC (docs/benchmarks.md), so a block of 10
-# would time that transient where the project measures calls back to back. IPOPT gets none: a
-# repeated solve would be warm-started from itself; its 2-5 ms calls outlast the transient.
+# took about 3-4x as long for about 2 ms on the 2-core EPYC (docs/benchmarks.md), so a block of 10
+# would time that transient where the project measures calls back to back. IPOPT gets none (a
+# repeated solve would be warm-started from itself): the first solve of each of its blocks, one
+# in ten, follows other work; the result reports those solves' median beside the overall one.
 BLOCK_WARMUP = 10
 
 
@@ -153,6 +154,7 @@ def run_timing(plant: Plant, controllers: dict, horizons, n_calls: int = 100, n_
     label, table, _ = reference_runs(plant, [path] if plant.task.tracks_paths else [], n_rows, draws=1)[0]
     result = {"machine": f"{cpu_name()}, {os.cpu_count()} cores", "throughput_device": str(jax.devices()[0]),
               "horizons": horizons, "n_calls": n_calls, "n_warmup": n_warmup, "path": label, "flush_mb": flush_mb,
+              "block": BLOCK, "block_warmup": BLOCK_WARMUP, "ipopt_first_in_block": {},
               "ipopt": {}, "controllers": {name: {} for name in controllers}, "ratio": {name: {} for name in controllers}}
     solvers = {horizon: ipopt_for(plant, max(horizons), options or IpoptOptions()) for horizon in horizons}
     inputs = {}
@@ -174,6 +176,10 @@ def run_timing(plant: Plant, controllers: dict, horizons, n_calls: int = 100, n_
                 times[name, horizon] += [timed_call(controller, x, r, flush)[1] for x, r in block]
     for (name, horizon), calls in times.items():
         (result["ipopt"] if name is None else result["controllers"][name])[horizon] = stats(calls[n_warmup:])
+    for horizon in horizons:  # IPOPT's solve that opens a block follows other work (no warm-up: see BLOCK_WARMUP)
+        first = [t for i, t in enumerate(times[None, horizon]) if i >= n_warmup and i % BLOCK == 0]
+        if first:  # none where the whole run is one block
+            result["ipopt_first_in_block"][horizon] = stats(first)
     for name, by_horizon in result["controllers"].items():
         result["ratio"][name] = {h: {k: result["ipopt"][h][k] / t[k] for k in t} for h, t in by_horizon.items()}
     states = np.stack([x for x, _ in inputs[horizons[-1]]])
