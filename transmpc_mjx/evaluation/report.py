@@ -134,7 +134,8 @@ def timing_markdown(timing: dict) -> str:
     throughput = _table(["controller", *[f"batch {b}" for b in batches]],
                         [[c, *[f"{per_b[b]:.4g}" for b in batches]] for c, per_b in timing["throughput"].items()])
     first = timing.get("ipopt_first_in_block", {})
-    first_solves = ("\n\nIPOPT's first solve of each block (after other work, no warm-up), median wall time [ms]: "
+    first_solves = ("\n\nIPOPT's first solve of each block (after other work, no warm-up; left out of its median "
+                    "above), median wall time [ms]: "
                     + ", ".join(f"N = {n}: {1e3 * t['wall']:.3f}" for n, t in first.items()) + "." if first else "")
     blocks = (f" timed in blocks of {timing['block']} calls back to back, each N's and controller's in turn (each "
               f"policy block opened by {timing['block_warmup']} untimed calls; IPOPT replays its loop)"

@@ -7,7 +7,8 @@ N's (state, reference) inputs; the timed calls then replay them: IPOPT (one solv
 each replays its own warm-started sequence) and every learned controller (jit, batch 1, on the
 CPU even where JAX has an accelerator: IPOPT runs there) on exactly the same inputs, in blocks
 of :data:`BLOCK` calls back to back (a learned controller's opened by :data:`BLOCK_WARMUP`
-untimed calls), the blocks of every N and controller taken in turn. A
+untimed calls; IPOPT's first solve of a block is reported apart), the blocks of every N and
+controller taken in turn. A
 change of the machine's speed during the run (a shared or throttled core) then hits every N and
 controller alike instead of one N's block: ratios and the flatness over N are read within the
 same stretch of time. Both timings are of the user-facing call, input validation included.
@@ -90,8 +91,8 @@ BLOCK = 10  # timed calls back to back per (controller, N) before the next one's
 # another program ran (or the core idled for 50 ms) the first calls of the paper-size ONNX graph
 # took about 3-4x as long for about 2 ms on the 2-core EPYC (docs/benchmarks.md), so a block of 10
 # would time that transient where the project measures calls back to back. IPOPT gets none (a
-# repeated solve would be warm-started from itself): the first solve of each of its blocks, one
-# in ten, follows other work; the result reports those solves' median beside the overall one.
+# repeated solve would be warm-started from itself): the first solve of each of its blocks follows
+# other work, so its median is over the other nine, and those first solves are reported apart.
 BLOCK_WARMUP = 10
 
 
@@ -175,11 +176,15 @@ def run_timing(plant: Plant, controllers: dict, horizons, n_calls: int = 100, n_
                     controller(*block[0])
                 times[name, horizon] += [timed_call(controller, x, r, flush)[1] for x, r in block]
     for (name, horizon), calls in times.items():
-        (result["ipopt"] if name is None else result["controllers"][name])[horizon] = stats(calls[n_warmup:])
-    for horizon in horizons:  # IPOPT's solve that opens a block follows other work (no warm-up: see BLOCK_WARMUP)
-        first = [t for i, t in enumerate(times[None, horizon]) if i >= n_warmup and i % BLOCK == 0]
-        if first:  # none where the whole run is one block
-            result["ipopt_first_in_block"][horizon] = stats(first)
+        if name is not None:
+            result["controllers"][name][horizon] = stats(calls[n_warmup:])
+            continue
+        # IPOPT's solve that opens a block follows other work (no warm-up: see BLOCK_WARMUP), so its median
+        # is over the solves that follow one of its own, like every timed call of a learned block
+        kept = [(i % BLOCK == 0, t) for i, t in enumerate(calls) if i >= n_warmup]
+        result["ipopt"][horizon] = stats([t for first, t in kept if not first] or [t for _, t in kept])
+        if any(first for first, _ in kept):  # none where the whole run is one block
+            result["ipopt_first_in_block"][horizon] = stats([t for first, t in kept if first])
     for name, by_horizon in result["controllers"].items():
         result["ratio"][name] = {h: {k: result["ipopt"][h][k] / t[k] for k in t} for h, t in by_horizon.items()}
     states = np.stack([x for x, _ in inputs[horizons[-1]]])
