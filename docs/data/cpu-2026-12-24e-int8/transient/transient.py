@@ -1,5 +1,5 @@
 """Per-call times (us) of the int8 paper graph right after 30 IPOPT solves, after a 50 ms sleep, and back to back
-(2026-12-24, 21:04 UTC, the 2-core EPYC). Run from the repository root: python docs/data/cpu-2026-12-24e-int8/transient/transient.py"""
+(2026-12-24, 21:03-21:04 UTC, the 2-core EPYC). Run from the repository root: python docs/data/cpu-2026-12-24e-int8/transient/transient.py"""
 import numpy as np, time, logging
 logging.disable(logging.WARNING)
 from transmpc_mjx import load_controller
