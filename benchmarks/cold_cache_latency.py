@@ -19,7 +19,7 @@ import jax
 import numpy as np
 
 from transmpc_mjx.controller import load_controller
-from transmpc_mjx.evaluation.timing import cache_flush, stats, timed_call
+from transmpc_mjx.evaluation.timing import before_each_call, stats, timed_call
 from transmpc_mjx.mpc import IpoptMPC
 from transmpc_mjx.plants.vehicle import make_vehicle
 
@@ -37,7 +37,7 @@ def main() -> None:
     step, s0, u = jax.jit(plant.step), plant.embed(state), np.zeros(2)
     mpc = IpoptMPC(plant, n)
     cases = {"back to back": None}
-    cases.update({f"after reading {mb} MB": cache_flush(mb) for mb in (0.25, 1, 4, 16, 64)})
+    cases.update({f"after reading {mb} MB": before_each_call(mb) for mb in (0.25, 1, 4, 16, 64)})
     cases["after 2 ms of Python"] = lambda: sum(range(40000))
     cases["after a 2 ms sleep"] = lambda: time.sleep(0.002)
     cases["after a jitted vehicle step"] = lambda: np.asarray(step(s0, u))

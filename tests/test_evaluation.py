@@ -168,10 +168,12 @@ def test_timing_takes_every_n_and_controller_in_turn(tiny_run):
 def test_cli_timing(tiny_run, tmp_path, capsys):
     run_dir, _ = tiny_run
     code, out, _ = run_cli(capsys, "timing", "--checkpoint", run_dir, "--horizons", 2, 8, "--calls", 4,
-                           "--warmup", 1, "--batch-sizes", 1, 8, "--flush-cache-mb", 0.5, "--out", tmp_path)
+                           "--warmup", 1, "--batch-sizes", 1, 8, "--flush-cache-mb", 0.5, "--idle-ms", 1, "--out", tmp_path)
     assert code == 0, out
     timing = json.loads((tmp_path / "timing.json").read_text())
-    assert timing["flush_mb"] == 0.5 and "0.5 MB buffer was read" in (tmp_path / "timing.md").read_text()
+    report = (tmp_path / "timing.md").read_text()
+    assert timing["flush_mb"] == 0.5 and "0.5 MB buffer was read" in report
+    assert timing["idle_ms"] == 1 and "followed 1 ms of sleep" in report
     ratio = timing["ratio"][run_dir.name]
     assert set(ratio) == {"2", "8"}
     for n in ("2", "8"):
@@ -182,6 +184,8 @@ def test_cli_timing(tiny_run, tmp_path, capsys):
     assert (tmp_path / "timing.png").is_file()
     code, _, err = run_cli(capsys, "timing", "--checkpoint", run_dir, "--flush-cache-mb", -1, "--out", tmp_path)
     assert code == 2 and "cache flush size must be >= 0 MB" in err
+    code, _, err = run_cli(capsys, "timing", "--checkpoint", run_dir, "--idle-ms", -1, "--out", tmp_path)
+    assert code == 2 and "idle time before each call must be >= 0 ms" in err
     code, _, err = run_cli(capsys, "timing", "--checkpoint", run_dir, "--backends", "onnxruntime", "--onnx-spin",
                            "--out", tmp_path)
     assert code == 2 and "--onnx-spin needs --onnx-threads 2 or more" in err

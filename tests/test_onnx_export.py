@@ -48,29 +48,28 @@ def perturbed_controller(policy_name: str, n_max: int = 8, plant: str = "vehicle
     return Controller(policy, noisy(policy.init(jax.random.PRNGKey(0))), name=policy_name)
 
 
-@pytest.fixture(scope="module")
-def run_dir(tmp_path_factory):
-    """A run folder of the ``tiny`` preset holding noisy random parameters (no training needed:
-    the export is checked against the controller of the same parameters)."""
-    config = preset_config("tiny")
-    folder = tmp_path_factory.mktemp("runs") / "vehicle-transmpc-tiny"
+def noisy_run_folder(tmp_path_factory, name: str, config):
+    """A run folder of ``config`` holding noisy random parameters (no training needed: the export
+    is checked against the controller of the same parameters)."""
+    folder = tmp_path_factory.mktemp("runs") / name
     folder.mkdir()
     policy = make_policy(config.policy, get_plant(config.plant), config.n_max, **config.model)
     run_folder.save_config(folder, config)
     checkpoint.save_policy(folder, noisy(policy.init(jax.random.PRNGKey(0))))
     return folder
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    """A run folder of the ``tiny`` preset."""
+    return noisy_run_folder(tmp_path_factory, "vehicle-transmpc-tiny", preset_config("tiny"))
 
 
 @pytest.fixture(scope="module")
 def wide_run_dir(tmp_path_factory):
     """A run folder like ``run_dir`` whose encoder products are wide enough (64) for int8."""
-    config = dataclasses.replace(preset_config("tiny"), model={"d_embed": 64, "n_heads": 2, "d_ff": 64, "n_layers": 1})
-    folder = tmp_path_factory.mktemp("runs") / "vehicle-transmpc-wide"
-    folder.mkdir()
-    policy = make_policy(config.policy, get_plant(config.plant), config.n_max, **config.model)
-    run_folder.save_config(folder, config)
-    checkpoint.save_policy(folder, noisy(policy.init(jax.random.PRNGKey(0))))
-    return folder
+    model = {"d_embed": 64, "n_heads": 2, "d_ff": 64, "n_layers": 1}
+    return noisy_run_folder(tmp_path_factory, "vehicle-transmpc-wide", dataclasses.replace(preset_config("tiny"), model=model))
 
 
 @pytest.fixture(scope="module")

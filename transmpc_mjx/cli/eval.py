@@ -206,7 +206,7 @@ def run_timing(args, out: Path) -> str:
         raise ValueError(f"{args.command} needs at least one --checkpoint run folder")
     plant, _ = resolve_plant(args.plant, learned)
     result = study(plant, learned, _sweep(args, learned), n_calls=args.calls, n_warmup=args.warmup,
-                   batch_sizes=args.batch_sizes, flush_mb=args.flush_cache_mb)
+                   batch_sizes=args.batch_sizes, flush_mb=args.flush_cache_mb, idle_ms=args.idle_ms)
     return write_timing(result, out)
 
 
@@ -251,6 +251,9 @@ def _timing_arguments(p):
     p.add_argument("--flush-cache-mb", type=float, default=0.0, metavar="MB",
                    help="read a buffer of MB megabytes before every timed call, IPOPT's and the policies' "
                         "(cold caches, as between control steps; default 0: warm caches)")
+    p.add_argument("--idle-ms", type=float, default=0.0, metavar="MS",
+                   help="sleep MS milliseconds before every timed call, IPOPT's and the policies' (an idle core, "
+                        "as between control steps: 50 at 20 Hz; default 0: calls back to back)")
     p.add_argument("--backends", choices=BACKENDS, nargs="+", default=["jax"],
                    help="time each checkpoint under these backends (e.g. jax onnxruntime)")
 

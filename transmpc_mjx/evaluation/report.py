@@ -145,6 +145,8 @@ def timing_markdown(timing: dict) -> str:
             f"(batch 1) in the same run on the CPU: {timing['machine']}; "
             + (f"before every timed call a {timing['flush_mb']:g} MB buffer was read (cold caches). "
                if timing.get("flush_mb") else "every call with warm caches. ")
+            + (f"Each timed call followed {timing['idle_ms']:g} ms of sleep (an idle core). "
+               if timing.get("idle_ms") else "")
             + f"Each cell is wall / CPU time (and the "
             f"99th percentile of the wall time): "
             f"for a single-threaded call the process CPU time is what it takes on an idle machine, the wall time "

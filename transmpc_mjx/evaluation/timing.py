@@ -20,7 +20,9 @@ measured for the JAX controllers only, on JAX's default device, which the result
 By default every call finds its own data in the caches (IPOPT's previous solve, the policy's
 previous call): the fastest case. ``flush_mb`` reads a buffer of that many MB before every timed
 call, IPOPT's and the policies' alike, as other software running between two control steps
-would: the cold case (a few MB evict the caches of a laptop or server core).
+would: the cold case (a few MB evict the caches of a laptop or server core). ``idle_ms`` sleeps
+that long before every timed call (after the flush, if any), as a control loop idles between
+its steps (50 ms at 20 Hz): the first call after idle time is slower (docs/benchmarks.md).
 """
 from __future__ import annotations
 
@@ -53,11 +55,21 @@ def cpu_name() -> str:
     return platform.processor() or platform.machine()
 
 
-def cache_flush(megabytes: float):
-    """A call that reads ``megabytes`` of memory, evicting what the caches held (None for 0)."""
-    if not megabytes >= 0:
-        raise ValueError(f"the cache flush size must be >= 0 MB, got {megabytes}")
-    return np.ones(int(megabytes * 2**20 / 8)).sum if megabytes else None
+def before_each_call(flush_mb: float = 0.0, idle_ms: float = 0.0):
+    """What runs, untimed, before every timed call (None for nothing): read ``flush_mb`` of memory,
+    evicting what the caches held, then sleep ``idle_ms``."""
+    if not flush_mb >= 0:
+        raise ValueError(f"the cache flush size must be >= 0 MB, got {flush_mb}")
+    if not idle_ms >= 0:
+        raise ValueError(f"the idle time before each call must be >= 0 ms, got {idle_ms}")
+    buffer = np.ones(int(flush_mb * 2**20 / 8)) if flush_mb else None
+
+    def before():
+        if buffer is not None:
+            buffer.sum()
+        if idle_ms:
+            time.sleep(idle_ms / 1e3)
+    return before if flush_mb or idle_ms else None
 
 
 def timed_call(controller, state, reference, before=None):
@@ -138,23 +150,23 @@ def throughput(controller, states, references, batch_sizes, repeats: int = 5) ->
 
 def run_timing(plant: Plant, controllers: dict, horizons, n_calls: int = 100, n_warmup: int = 10,
                path: str = "sine", batch_sizes=(1, 64, 1024), options: IpoptOptions | None = None,
-               progress: bool = True, flush_mb: float = 0.0) -> dict:
+               progress: bool = True, flush_mb: float = 0.0, idle_ms: float = 0.0) -> dict:
     """Median time per sequence for IPOPT and each learned controller per N, their ratio, and the
     learned controllers' batch throughput.
 
     ``path`` is the reference of a path task; a set-point task drives on one reference drawn from
-    its task (``draw-0``, seed 0); ``flush_mb``: the cold case (module docstring). Returns
+    its task (``draw-0``, seed 0); ``flush_mb``, ``idle_ms``: cold caches, an idle core (module docstring). Returns
     ``{"horizons", "ipopt": {N: times}, "controllers": {name: {N: times}}, "ratio": {name: {N:
     ipopt / policy}}, "throughput": {name: {batch: sequences/s}}, ...}`` where times and ratios are
     ``{"wall": s, "cpu": s}`` (see :func:`timed_call`).
     """
-    flush = cache_flush(flush_mb)
+    flush = before_each_call(flush_mb, idle_ms)
     horizons = sorted(horizons)
     n_steps = n_warmup + n_calls
     n_rows = n_steps + max([*horizons, *(c.n_max for c in controllers.values())]) + 1
     label, table, _ = reference_runs(plant, [path] if plant.task.tracks_paths else [], n_rows, draws=1)[0]
     result = {"machine": f"{cpu_name()}, {os.cpu_count()} cores", "throughput_device": str(jax.devices()[0]),
-              "horizons": horizons, "n_calls": n_calls, "n_warmup": n_warmup, "path": label, "flush_mb": flush_mb,
+              "horizons": horizons, "n_calls": n_calls, "n_warmup": n_warmup, "path": label, "flush_mb": flush_mb, "idle_ms": idle_ms,
               "block": BLOCK, "block_warmup": BLOCK_WARMUP, "ipopt_first_in_block": {},
               "ipopt": {}, "controllers": {name: {} for name in controllers}, "ratio": {name: {} for name in controllers}}
     solvers = {horizon: ipopt_for(plant, max(horizons), options or IpoptOptions()) for horizon in horizons}
