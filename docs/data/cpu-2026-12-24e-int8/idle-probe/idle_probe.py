@@ -1,0 +1,37 @@
+"""Is the slow call after idle time the sleep (the core idling) or the gap itself? Per-call wall times (us) of
+d48 x 2 and the int8 paper graph on sampled inputs after a 50 ms time.sleep, after 50 ms of busy-waiting in Python,
+and back to back (2026-12-24, the 2-core EPYC). Run from the repository root:
+    python docs/data/cpu-2026-12-24e-int8/idle-probe/idle_probe.py > docs/data/cpu-2026-12-24e-int8/idle-probe/idle_probe.txt
+"""
+import time
+
+import numpy as np
+
+from transmpc_mjx import load_controller
+from transmpc_mjx.export import sample_problems
+
+
+def spin(seconds):
+    end = time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        pass
+
+
+controllers = {"d48x2": load_controller("checkpoints/vehicle-pareto/d48x2", backend="onnxruntime"),
+               "paper int8": load_controller("checkpoints/vehicle-transmpc-paper", backend="onnxruntime", quantize="int8")}
+plant = controllers["d48x2"].plant
+states, references = sample_problems(plant, 20, [20], count=40, seed=3)[20]
+gaps = {"after 50 ms sleep": lambda: time.sleep(0.05), "after 50 ms busy-wait": lambda: spin(0.05), "back to back": None}
+for name, ctrl in controllers.items():
+    for _ in range(20):
+        ctrl(states[0], references[0])
+    for gap, before in gaps.items():
+        times = []
+        for x, r in zip(states, references):
+            if before:
+                before()
+            start = time.perf_counter()
+            ctrl(x, r)
+            times.append(1e6 * (time.perf_counter() - start))
+        print(f"{name:11s} {gap:22s} median {np.median(times):6.0f} us  p90 {np.percentile(times, 90):6.0f}  "
+              f"first five {' '.join(f'{t:.0f}' for t in times[:5])}", flush=True)
