@@ -35,3 +35,21 @@ for name, ctrl in controllers.items():
             times.append(1e6 * (time.perf_counter() - start))
         print(f"{name:11s} {gap:22s} median {np.median(times):6.0f} us  p90 {np.percentile(times, 90):6.0f}  "
               f"first five {' '.join(f'{t:.0f}' for t in times[:5])}", flush=True)
+
+# The same gaps before a piece of work that is neither the controller nor ONNX Runtime: a float32 product of the
+# paper model's size (21 x 256 by 256 x 768, numpy on one thread), and an IPOPT-free numpy loop of small ops.
+a, b = np.random.rand(21, 256).astype(np.float32), np.random.rand(256, 768).astype(np.float32)
+work = {"numpy 21x256x768 product": lambda: a @ b,
+        "200 small numpy ops": lambda: [np.sin(a[0]) for _ in range(200)]}
+for name, fn in work.items():
+    for _ in range(20):
+        fn()
+    for gap, before in gaps.items():
+        times = []
+        for _ in range(40):
+            if before:
+                before()
+            start = time.perf_counter()
+            fn()
+            times.append(1e6 * (time.perf_counter() - start))
+        print(f"{name:26s} {gap:22s} median {np.median(times):6.0f} us  p90 {np.percentile(times, 90):6.0f}", flush=True)
