@@ -165,6 +165,43 @@ def test_timing_takes_every_n_and_controller_in_turn(tiny_run):
             np.testing.assert_allclose(np.array(actions[solver, 2]), np.array(actions[solver, 1]), atol=1e-8)
 
 
+def test_ipopt_median_leaves_out_the_solves_that_open_a_block(tiny_run, monkeypatch):
+    """IPOPT's first solve of a block follows other work: it is reported apart, not in the median."""
+    from transmpc_mjx.evaluation import timing
+
+    run_dir, _ = tiny_run
+    controller, count = load_controller(run_dir), {}
+
+    def fake_timed_call(ctrl, state, reference, before=None):  # IPOPT's block-opening solves take 1 s
+        key = (id(ctrl), len(reference))
+        count[key] = count.get(key, 0) + 1
+        slow = isinstance(ctrl, IpoptMPC) and (count[key] - 1) % timing.BLOCK == 0
+        return None, (1.0, 1.0) if slow else (1e-3, 1e-3)
+
+    monkeypatch.setattr(timing, "timed_call", fake_timed_call)
+    result = timing.run_timing(controller.plant, {"tiny": controller}, [3], n_calls=3 * timing.BLOCK, n_warmup=2,
+                               batch_sizes=(), progress=False)
+    assert result["ipopt"][3]["wall"] == 1e-3 and result["ipopt_first_in_block"][3]["wall"] == 1.0
+    assert result["controllers"]["tiny"][3]["wall"] == 1e-3
+
+
+def test_before_each_call_flushes_then_sleeps(monkeypatch):
+    from transmpc_mjx.evaluation import timing
+
+    slept = []
+    monkeypatch.setattr(timing.time, "sleep", slept.append)
+    assert timing.before_each_call(0, 0) is None
+    timing.before_each_call(0.5, 0)()
+    assert slept == []  # a flush alone does not sleep
+    timing.before_each_call(0, 50)()
+    timing.before_each_call(0.5, 20)()
+    assert slept == [0.05, 0.02]
+    for flush, idle, message in [(-1, 0, "cache flush size"), (0, float("nan"), "idle time"),
+                                 (0, float("inf"), "idle time")]:
+        with pytest.raises(ValueError, match=message):
+            timing.before_each_call(flush, idle)
+
+
 def test_cli_timing(tiny_run, tmp_path, capsys):
     run_dir, _ = tiny_run
     code, out, _ = run_cli(capsys, "timing", "--checkpoint", run_dir, "--horizons", 2, 8, "--calls", 4,
@@ -182,10 +219,11 @@ def test_cli_timing(tiny_run, tmp_path, capsys):
             assert policy > 0 and ratio[n][clock] == pytest.approx(timing["ipopt"][n][clock] / policy)
     assert set(timing["throughput"][run_dir.name]) == {"1", "8"}
     assert (tmp_path / "timing.png").is_file()
-    code, _, err = run_cli(capsys, "timing", "--checkpoint", run_dir, "--flush-cache-mb", -1, "--out", tmp_path)
-    assert code == 2 and "cache flush size must be >= 0 MB" in err
-    code, _, err = run_cli(capsys, "timing", "--checkpoint", run_dir, "--idle-ms", -1, "--out", tmp_path)
-    assert code == 2 and "idle time before each call must be >= 0 ms" in err
+    for command, flag, value in [("timing", "--flush-cache-mb", "-1"), ("all", "--idle-ms", "inf"),
+                                 ("all", "--flush-cache-mb", "nan")]:  # refused when read, before any study runs
+        with pytest.raises(SystemExit) as exit_info:
+            main([command, "--checkpoint", str(run_dir), flag, value, "--out", str(tmp_path)])
+        assert exit_info.value.code == 2 and f"{flag}: must be a finite number >= 0, got {value}" in capsys.readouterr().err
     code, _, err = run_cli(capsys, "timing", "--checkpoint", run_dir, "--backends", "onnxruntime", "--onnx-spin",
                            "--out", tmp_path)
     assert code == 2 and "--onnx-spin needs --onnx-threads 2 or more" in err

@@ -59,6 +59,14 @@ def int_at_least(minimum: int):
 positive_int = int_at_least(1)
 
 
+def finite_at_least_zero(text: str) -> float:
+    """An argparse type: a finite number >= 0 (refused when the command line is read, before any study)."""
+    value = float(text)
+    if not 0 <= value < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
+    return value
+
+
 # ------------------------------------------------------------------------- controllers and plant
 def load_learned(specs, backend: str = "jax", refine_steps=(0,), **runtime) -> dict:
     """Learned controllers by name from run folders (``ipopt`` entries are skipped), run by
@@ -248,10 +256,10 @@ def _timing_arguments(p):
     p.add_argument("--warmup", type=int_at_least(0), default=10, help="calls per N left out of the median")
     p.add_argument("--batch-sizes", type=positive_int, nargs="+", default=[1, 64, 1024],
                    help="batch sizes of the throughput measurement")
-    p.add_argument("--flush-cache-mb", type=float, default=0.0, metavar="MB",
+    p.add_argument("--flush-cache-mb", type=finite_at_least_zero, default=0.0, metavar="MB",
                    help="read a buffer of MB megabytes before every timed call, IPOPT's and the policies' "
                         "(cold caches, as between control steps; default 0: warm caches)")
-    p.add_argument("--idle-ms", type=float, default=0.0, metavar="MS",
+    p.add_argument("--idle-ms", type=finite_at_least_zero, default=0.0, metavar="MS",
                    help="sleep MS milliseconds before every timed call, IPOPT's and the policies' (an idle core, "
                         "as between control steps: 50 at 20 Hz; default 0: calls back to back)")
     p.add_argument("--backends", choices=BACKENDS, nargs="+", default=["jax"],

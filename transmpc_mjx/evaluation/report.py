@@ -135,17 +135,18 @@ def timing_markdown(timing: dict) -> str:
                         [[c, *[f"{per_b[b]:.4g}" for b in batches]] for c, per_b in timing["throughput"].items()])
     first = timing.get("ipopt_first_in_block", {})
     first_solves = ("\n\nIPOPT's first solve of each block (after other work, no warm-up; left out of its median "
-                    "above), median wall time [ms]: "
+                    "above where the block had more), median wall time [ms]: "
                     + ", ".join(f"N = {n}: {1e3 * t['wall']:.3f}" for n, t in first.items()) + "." if first else "")
     blocks = (f" timed in blocks of {timing['block']} calls back to back, each N's and controller's in turn (each "
               f"policy block opened by {timing['block_warmup']} untimed calls; IPOPT replays its loop)"
               if "block" in timing else "")
-    return (f"## Run time\n\nMedian over {timing['n_calls']} calls after the first {timing['n_warmup']}, "
+    return (f"## Run time\n\nMedians of {timing['n_calls']} calls after the first {timing['n_warmup']} "
+            f"(IPOPT's without the solves that open a block), "
             f"inputs from IPOPT's closed loop on `{timing['path']}` (IPOPT warm-started),{blocks}. IPOPT and the policies "
             f"(batch 1) in the same run on the CPU: {timing['machine']}; "
             + (f"before every timed call a {timing['flush_mb']:g} MB buffer was read (cold caches). "
-               if timing.get("flush_mb") else "every call with warm caches. ")
-            + (f"Each timed call followed {timing['idle_ms']:g} ms of sleep (an idle core). "
+               if timing.get("flush_mb") else "" if timing.get("idle_ms") else "every call with warm caches. ")
+            + (f"Each timed call followed {timing['idle_ms']:g} ms of sleep (an idle core, as between control steps). "
                if timing.get("idle_ms") else "")
             + f"Each cell is wall / CPU time (and the "
             f"99th percentile of the wall time): "

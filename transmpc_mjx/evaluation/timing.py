@@ -58,10 +58,10 @@ def cpu_name() -> str:
 def before_each_call(flush_mb: float = 0.0, idle_ms: float = 0.0):
     """What runs, untimed, before every timed call (None for nothing): read ``flush_mb`` of memory,
     evicting what the caches held, then sleep ``idle_ms``."""
-    if not flush_mb >= 0:
-        raise ValueError(f"the cache flush size must be >= 0 MB, got {flush_mb}")
-    if not idle_ms >= 0:
-        raise ValueError(f"the idle time before each call must be >= 0 ms, got {idle_ms}")
+    if not 0 <= flush_mb < np.inf:
+        raise ValueError(f"the cache flush size must be a finite number >= 0 MB, got {flush_mb}")
+    if not 0 <= idle_ms < np.inf:
+        raise ValueError(f"the idle time before each call must be a finite number >= 0 ms, got {idle_ms}")
     buffer = np.ones(int(flush_mb * 2**20 / 8)) if flush_mb else None
 
     def before():
@@ -194,8 +194,12 @@ def run_timing(plant: Plant, controllers: dict, horizons, n_calls: int = 100, n_
         # IPOPT's solve that opens a block follows other work (no warm-up: see BLOCK_WARMUP), so its median
         # is over the solves that follow one of its own, like every timed call of a learned block
         kept = [(i % BLOCK == 0, t) for i, t in enumerate(calls) if i >= n_warmup]
-        result["ipopt"][horizon] = stats([t for first, t in kept if not first] or [t for _, t in kept])
-        if any(first for first, _ in kept):  # none where the whole run is one block
+        following = [t for first, t in kept if not first]
+        if not following:  # every timed solve opens a block (a run of one call per block): all of them count
+            result["ipopt"][horizon] = stats([t for _, t in kept])
+            continue
+        result["ipopt"][horizon] = stats(following)
+        if len(following) < len(kept):
             result["ipopt_first_in_block"][horizon] = stats([t for first, t in kept if first])
     for name, by_horizon in result["controllers"].items():
         result["ratio"][name] = {h: {k: result["ipopt"][h][k] / t[k] for k in t} for h, t in by_horizon.items()}

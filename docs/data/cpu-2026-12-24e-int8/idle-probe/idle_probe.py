@@ -1,14 +1,18 @@
 """Is the slow call after idle time the sleep (the core idling) or the gap itself? Per-call wall times (us) of
 d48 x 2 and the int8 paper graph on sampled inputs after a 50 ms time.sleep, after 50 ms of busy-waiting in Python,
-and back to back (2026-12-24, the 2-core EPYC). Run from the repository root:
+and back to back (2026-12-24, the 2-core EPYC). Run from the repository root (the committed idle_probe.txt was run
+with OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 in the environment; the script now sets them itself):
     python docs/data/cpu-2026-12-24e-int8/idle-probe/idle_probe.py > docs/data/cpu-2026-12-24e-int8/idle-probe/idle_probe.txt
 """
-import time
+import os
 
-import numpy as np
+os.environ.update(OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")  # before numpy: its product on one thread
+import time  # noqa: E402
 
-from transmpc_mjx import load_controller
-from transmpc_mjx.export import sample_problems
+import numpy as np  # noqa: E402
+
+from transmpc_mjx import load_controller  # noqa: E402
+from transmpc_mjx.export import sample_problems  # noqa: E402
 
 
 def spin(seconds):
