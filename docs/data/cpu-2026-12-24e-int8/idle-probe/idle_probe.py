@@ -57,3 +57,37 @@ for name, fn in work.items():
             fn()
             times.append(1e6 * (time.perf_counter() - start))
         print(f"{name:26s} {gap:22s} median {np.median(times):6.0f} us  p90 {np.percentile(times, 90):6.0f}", flush=True)
+
+# ONNX Runtime's own call path: a one-node graph (Identity on the state vector) bound like the controllers' graphs,
+# timed raw (session.run_with_iobinding, no input checks) after the same gaps.
+import onnx  # noqa: E402
+import onnxruntime as ort  # noqa: E402
+from onnx import TensorProto, helper  # noqa: E402
+
+graph = helper.make_graph([helper.make_node("Identity", ["x"], ["y"])], "identity",
+                          [helper.make_tensor_value_info("x", TensorProto.FLOAT, [6])],
+                          [helper.make_tensor_value_info("y", TensorProto.FLOAT, [6])])
+options = ort.SessionOptions()
+options.intra_op_num_threads, options.inter_op_num_threads = 1, 1
+session = ort.InferenceSession(helper.make_model(graph, opset_imports=[helper.make_opsetid("", 20)],
+                                                 ir_version=10).SerializeToString(), options,
+                               providers=["CPUExecutionProvider"])
+x, y = np.zeros(6, np.float32), np.zeros(6, np.float32)
+binding = session.io_binding()
+binding.bind_input("x", "cpu", 0, np.float32, [6], x.ctypes.data)
+binding.bind_output("y", "cpu", 0, np.float32, [6], y.ctypes.data)
+raw = {"ORT one-node graph (raw)": lambda: session.run_with_iobinding(binding),
+       "d48x2 graph (raw)": (lambda g, b: lambda: g.session.run_with_iobinding(b))(
+           controllers["d48x2"].graphs[20], controllers["d48x2"].graphs[20]._binding(20)[0])}
+for name, fn in raw.items():
+    for _ in range(20):
+        fn()
+    for gap, before in gaps.items():
+        times = []
+        for _ in range(40):
+            if before:
+                before()
+            start = time.perf_counter()
+            fn()
+            times.append(1e6 * (time.perf_counter() - start))
+        print(f"{name:26s} {gap:22s} median {np.median(times):6.0f} us  p90 {np.percentile(times, 90):6.0f}", flush=True)
