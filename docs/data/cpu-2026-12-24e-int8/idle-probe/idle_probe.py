@@ -60,7 +60,6 @@ for name, fn in work.items():
 
 # ONNX Runtime's own call path: a one-node graph (Identity on the state vector) bound like the controllers' graphs,
 # timed raw (session.run_with_iobinding, no input checks) after the same gaps.
-import onnx  # noqa: E402
 import onnxruntime as ort  # noqa: E402
 from onnx import TensorProto, helper  # noqa: E402
 
