@@ -40,23 +40,30 @@ for name, ctrl in controllers.items():
         print(f"{name:11s} {gap:22s} median {np.median(times):6.0f} us  p90 {np.percentile(times, 90):6.0f}  "
               f"first five {' '.join(f'{t:.0f}' for t in times[:5])}", flush=True)
 
+
+def time_after_gaps(work: dict) -> None:
+    """Median and p90 of 40 calls of each function after each gap (20 untimed calls first)."""
+    for name, fn in work.items():
+        for _ in range(20):
+            fn()
+        for gap, before in gaps.items():
+            times = []
+            for _ in range(40):
+                if before:
+                    before()
+                start = time.perf_counter()
+                fn()
+                times.append(1e6 * (time.perf_counter() - start))
+            print(f"{name:26s} {gap:22s} median {np.median(times):6.0f} us  p90 {np.percentile(times, 90):6.0f}",
+                  flush=True)
+
+
 # The same gaps before a piece of work that is neither the controller nor ONNX Runtime: a float32 product of the
 # paper model's size (21 x 256 by 256 x 768, numpy on one thread), and an IPOPT-free numpy loop of small ops.
 a, b = np.random.rand(21, 256).astype(np.float32), np.random.rand(256, 768).astype(np.float32)
 work = {"numpy 21x256x768 product": lambda: a @ b,
         "200 small numpy ops": lambda: [np.sin(a[0]) for _ in range(200)]}
-for name, fn in work.items():
-    for _ in range(20):
-        fn()
-    for gap, before in gaps.items():
-        times = []
-        for _ in range(40):
-            if before:
-                before()
-            start = time.perf_counter()
-            fn()
-            times.append(1e6 * (time.perf_counter() - start))
-        print(f"{name:26s} {gap:22s} median {np.median(times):6.0f} us  p90 {np.percentile(times, 90):6.0f}", flush=True)
+time_after_gaps(work)
 
 # ONNX Runtime's own call path: a one-node graph (Identity on the state vector) bound like the controllers' graphs,
 # timed raw (session.run_with_iobinding, no input checks) after the same gaps.
@@ -78,15 +85,4 @@ binding.bind_output("y", "cpu", 0, np.float32, [6], y.ctypes.data)
 raw = {"ORT one-node graph (raw)": lambda: session.run_with_iobinding(binding),
        "d48x2 graph (raw)": (lambda g, b: lambda: g.session.run_with_iobinding(b))(
            controllers["d48x2"].graphs[20], controllers["d48x2"].graphs[20]._binding(20)[0])}
-for name, fn in raw.items():
-    for _ in range(20):
-        fn()
-    for gap, before in gaps.items():
-        times = []
-        for _ in range(40):
-            if before:
-                before()
-            start = time.perf_counter()
-            fn()
-            times.append(1e6 * (time.perf_counter() - start))
-        print(f"{name:26s} {gap:22s} median {np.median(times):6.0f} us  p90 {np.percentile(times, 90):6.0f}", flush=True)
+time_after_gaps(raw)
