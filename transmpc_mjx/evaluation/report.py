@@ -118,6 +118,16 @@ def write_closed_loop(plant, metrics: dict, trajectories: dict, out: Path) -> st
 
 
 # ---------------------------------------------------------------------------------------- timing
+def _call_conditions(timing: dict) -> str:
+    """What ran before each timed call: a cache flush, a sleep, or nothing (warm caches)."""
+    flush, idle = timing.get("flush_mb"), timing.get("idle_ms")
+    if not (flush or idle):
+        return "every call with warm caches. "
+    return ((f"before every timed call a {flush:g} MB buffer was read (cold caches). " if flush else "")
+            + (f"Each timed call followed {idle:g} ms of sleep (an idle core, as between control steps). "
+               if idle else ""))
+
+
 def timing_markdown(timing: dict) -> str:
     """Median time per sequence per N (wall and CPU) for IPOPT and each controller, the ratios,
     and the batch throughput."""
@@ -144,10 +154,7 @@ def timing_markdown(timing: dict) -> str:
             f"(IPOPT's without the solves that open a block), "
             f"inputs from IPOPT's closed loop on `{timing['path']}` (IPOPT warm-started),{blocks}. IPOPT and the policies "
             f"(batch 1) in the same run on the CPU: {timing['machine']}; "
-            + (f"before every timed call a {timing['flush_mb']:g} MB buffer was read (cold caches). "
-               if timing.get("flush_mb") else "" if timing.get("idle_ms") else "every call with warm caches. ")
-            + (f"Each timed call followed {timing['idle_ms']:g} ms of sleep (an idle core, as between control steps). "
-               if timing.get("idle_ms") else "")
+            + _call_conditions(timing)
             + f"Each cell is wall / CPU time (and the "
             f"99th percentile of the wall time): "
             f"for a single-threaded call the process CPU time is what it takes on an idle machine, the wall time "

@@ -108,17 +108,6 @@ BLOCK = 10  # timed calls back to back per (controller, N) before the next one's
 BLOCK_WARMUP = 10
 
 
-class _Recorder:
-    """Wraps a controller, keeping the inputs of each call."""
-
-    def __init__(self, controller):
-        self.controller, self.inputs = controller, []
-
-    def __call__(self, state, reference):
-        self.inputs.append((np.array(state), np.array(reference)))
-        return self.controller(state, reference)
-
-
 def on_cpu(controller):
     """The same controller (or horizon set) with its parameters on the host CPU."""
     if isinstance(controller, HorizonSet):
@@ -172,9 +161,8 @@ def run_timing(plant: Plant, controllers: dict, horizons, n_calls: int = 100, n_
     solvers = {horizon: ipopt_for(plant, max(horizons), options or IpoptOptions()) for horizon in horizons}
     inputs = {}
     for horizon, solver in tqdm(solvers.items(), desc="IPOPT loops", unit="N", disable=not progress):
-        recorder = _Recorder(solver)
-        simulate_controller(plant, recorder, table, horizon, n_steps)
-        inputs[horizon] = recorder.inputs
+        states = simulate_controller(plant, solver, table, horizon, n_steps).states
+        inputs[horizon] = [(states[k], table[k + 1: k + 1 + horizon]) for k in range(n_steps)]  # what IPOPT was given
         solver.reset()  # the timed replay starts as the loop did
     cpu_controllers = {name: on_cpu(c) for name, c in controllers.items()}
     timed = [(name, h, c) for h in horizons  # per N: IPOPT (None), then the learned controllers

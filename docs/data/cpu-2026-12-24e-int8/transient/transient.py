@@ -11,8 +11,8 @@ c = load_controller("checkpoints/vehicle-transmpc-paper", backend="onnxruntime",
 plant = c.plant
 _, table, _ = reference_runs(plant, ["sine"], 200, draws=1)[0]
 mpc = ipopt_for(plant, 20, IpoptOptions())
-rec = timing._Recorder(mpc); simulate_controller(plant, rec, table, 20, 120)
-inputs = rec.inputs
+states = simulate_controller(plant, mpc, table, 20, 120).states
+inputs = [(states[k], table[k + 1: k + 21]) for k in range(120)]
 def pol(k):
     return [timing.timed_call(c, *inputs[i % 100])[1][0] * 1e6 for i in range(k)]
 pol(50)
