@@ -10,7 +10,7 @@ import jaxlib
 import numpy as np
 import pytest
 
-from transmpc_mjx import load_controller, refine
+from transmpc_mjx import load_controller
 from transmpc_mjx.training import build, preset_config, train
 from transmpc_mjx.training.buffer import ReplayBuffer
 
@@ -154,49 +154,12 @@ def test_nan_batch_is_skipped_not_applied(tiny_config):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
-def test_the_first_action_term_pulls_towards_the_refined_first_action(tiny_config):
-    """With first_action_weight w the objective is mean V plus w times the mean of
-    |(u_0 - u_0^GN) / half range|^2, u_0^GN the first action after one Gauss-Newton step from the
-    policy's plan, and no gradient flows through u_0^GN."""
-    weight = 3.0
-    policy, trainer = build(tiny_config.replace(first_action_weight=weight))
-    params = trainer.init(jax.random.PRNGKey(0)).params
-    envs = trainer._reset(jax.random.PRNGKey(2), 6)
-    states, references = envs.states, trainer._windows(envs)
-    horizons = jnp.array([1, 2, 3, 5, 7, 8])
-    plant, half_range = trainer.plant, 0.5 * (np.asarray(trainer.plant.u_high) - np.asarray(trainer.plant.u_low))
-    first = lambda p, s, r, h: policy.apply(p, plant.observe(s), r, h)[0]  # noqa: E731
-    targets = jnp.stack([refine.gauss_newton(plant, plant.observe(s), policy.apply(params, plant.observe(s), r, h),
-                                             r, h, steps=1)[0] for s, r, h in zip(states, references, horizons)])
-
-    def expected(p):  # the same objective with the targets as constants
-        misses = jax.vmap(lambda s, r, h, t: jnp.sum(((first(p, s, r, h) - t) / half_range) ** 2))(
-            states, references, horizons, targets)
-        return trainer.state_costs(p, states, references, horizons).mean() + weight * misses.mean(), misses
-
-    objective, values = trainer.loss(params, states, references, horizons)
-    reference_objective, misses = expected(params)
-    assert float(misses.mean()) > 1e-4  # the untrained policy's first actions are off their refinement
-    np.testing.assert_allclose(float(objective), float(reference_objective), rtol=1e-5)
-    np.testing.assert_allclose(float(objective - values.mean()), weight * float(misses.mean()), rtol=1e-4)
-    # the term's gradient, as the loss has it, against the gradient with the targets held constant
-    mean_cost = lambda p: trainer.state_costs(p, states, references, horizons).mean()  # noqa: E731
-    term = lambda f: jax.tree.map(jnp.subtract, jax.grad(f)(params), jax.grad(mean_cost)(params))  # noqa: E731
-    got = jax.tree.leaves(term(lambda p: trainer.loss(p, states, references, horizons)[0]))
-    want = jax.tree.leaves(term(lambda p: expected(p)[0]))
-    scale = max(float(jnp.max(jnp.abs(w))) for w in want)
-    assert scale > 1e-3
-    for a, b in zip(got, want):
-        np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=1e-3 * scale)
-
-
 @pytest.mark.parametrize("overrides, message", [
     ({"steps": 150}, "multiple of chunk"),
     ({"batch_size": 0}, "batch_size must be >= 1"),
     ({"buffer_size": 4}, "buffer_size"),
     ({"bogus": 1}, "unknown config option"),
     ({"ema_decay": 1.0}, "ema_decay"),
-    ({"first_action_weight": -1.0}, "first_action_weight"),
 ])
 def test_bad_configs_rejected(overrides, message):
     with pytest.raises(ValueError, match=message):

@@ -41,11 +41,6 @@ class TrainConfig:
         log V, which has the same minimiser for each state but weighs states by relative rather
         than absolute suboptimality, so near-reference states (tiny V) are not drowned out by
         large recoveries.
-      first_action_weight: weight w of a term added to the objective, w times the batch mean of
-        |(u_0 - u_0^GN) / half range|^2, where u_0^GN is the first action after one Gauss-Newton
-        step (``transmpc_mjx.refine``) from the policy's own plan, held constant. V is nearly flat
-        along plans whose later actions make up for a first-action error; the term says where
-        along that valley the first action belongs. 0 (default): the objective alone.
       rollout_unroll: steps of the N-step rollout per compiled loop iteration (1 loops, n_max
         unrolls fully: fewer, fused GPU kernels; same values up to float rounding).
       devices: accelerators the environments and minibatch are sharded over (0: all visible);
@@ -80,7 +75,6 @@ class TrainConfig:
     seed: int = 0
     reset_cost: float = 5.0
     objective: str = "mean_cost"
-    first_action_weight: float = 0.0
     devices: int = 0
     rollout_unroll: int = 1
     init_from: str = ""
@@ -100,8 +94,6 @@ class TrainConfig:
             problems.append(f"buffer_size ({self.buffer_size}) must hold at least one step of n_envs ({self.n_envs})")
         if self.objective not in OBJECTIVES:
             problems.append(f"objective must be one of {OBJECTIVES}, got {self.objective!r}")
-        if not self.first_action_weight >= 0:
-            problems.append(f"first_action_weight must be >= 0, got {self.first_action_weight}")
         if self.devices < 0:
             problems.append(f"devices must be >= 0 (0: all visible), got {self.devices}")
         if not 0.0 <= self.ema_decay < 1.0:

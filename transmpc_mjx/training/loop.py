@@ -27,7 +27,6 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from transmpc_mjx.cost import rollout_cost
 from transmpc_mjx.plants import Plant
 from transmpc_mjx.policies import Policy
-from transmpc_mjx.refine import gauss_newton
 from transmpc_mjx.training.buffer import ReplayBuffer
 from transmpc_mjx.training.checkpoint import ParameterMismatch, load_policy_params, policy_digest
 from transmpc_mjx.training.config import TrainConfig
@@ -171,29 +170,11 @@ class Trainer:
         return jax.vmap(cost)(states, references, horizons)
 
     def loss(self, params, states, references, horizons):
-        """(objective, V of each state): what the gradient step minimises, by ``config.objective``,
-        plus ``config.first_action_weight`` times the first action's distance to its refinement."""
-        if self.config.first_action_weight:
-            values, misses = jax.vmap(self._cost_and_first_action_miss, (None, 0, 0, 0))(
-                params, states, references, horizons)
-        else:
-            values, misses = self.state_costs(params, states, references, horizons), 0.0
+        """(objective, V of each state): what the gradient step minimises, by ``config.objective``."""
+        values = self.state_costs(params, states, references, horizons)
         if self.config.objective == "mean_log_cost":
-            objective = jnp.log(values + 1e-6).mean()
-        else:
-            objective = values.mean()
-        return objective + self.config.first_action_weight * jnp.mean(misses), values
-
-    def _cost_and_first_action_miss(self, params, s, reference, horizon):
-        """V of the policy's plan, and |(u_0 - u_0^GN) / half range|^2 with u_0^GN the first action
-        after one Gauss-Newton step from that plan (a constant: no gradient flows through it)."""
-        x = self.plant.observe(s)
-        actions = self.policy.apply(params, x, reference, horizon)
-        value = rollout_cost(self.plant, s, actions, reference, horizon, self.config.rollout_unroll)[0]
-        refined = jax.lax.stop_gradient(gauss_newton(self.plant, x, jax.lax.stop_gradient(actions), reference,
-                                                     horizon, steps=1))
-        half_range = 0.5 * (jnp.asarray(self.plant.u_high) - jnp.asarray(self.plant.u_low))
-        return value, jnp.sum(((actions[0] - refined[0]) / half_range) ** 2)
+            return jnp.log(values + 1e-6).mean(), values
+        return values.mean(), values
 
     def _learn_phase(self, params, opt_state, buffer: ReplayBuffer, key):
         k_batch, k_h = jax.random.split(key)

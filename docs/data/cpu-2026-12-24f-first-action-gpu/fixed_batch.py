@@ -3,6 +3,7 @@ first_action_weight 1000 on one fixed batch of 128 held-out reset states, 200 st
 squared miss to the current and to the initial target, how far the target itself moves, and the miss on
 128 other held-out states the steps never see (does fitting one batch carry over?).
     python docs/data/cpu-2026-12-24f-first-action-gpu/fixed_batch.py   (output: fixed_batch.txt)
+It needs the tree of commit ae0f0f5 (``first_action_weight`` was removed after the study's rule failed).
 """
 import jax, jax.numpy as jnp, numpy as np, optax, time
 from transmpc_mjx import refine
