@@ -3,7 +3,9 @@
 For a trained run folder, on the trainer's 256 held-out reset states (horizons 1..N_max in turn) and
 on the 200 open-loop accuracy states (seed 1) at N = 1, 5, 10, 20: the per-state miss
 |(u_0 - u_0^GN) / half range| per input, as mean, median, p95, max, and the share of the mean
-squared miss (the training term's form) carried by the worst 5% of states. Usage:
+squared miss (the training term's form) carried by the worst 5% of states; and the first-delta miss at N = 5
+split by how far each accuracy state reaches past the training resets (its largest offset from the first
+reference row in units of the reset half-width, spread 0.5 x RESET_SPREAD; rv = 5 on `sine`). Usage:
     python docs/data/cpu-2026-12-24f-first-action-gpu/miss_distribution.py RUN [RUN ...]
 """
 import sys
@@ -14,6 +16,7 @@ import numpy as np
 
 from transmpc_mjx import refine
 from transmpc_mjx.evaluation.accuracy import accuracy_set
+from transmpc_mjx.plants.vehicle import DEFAULT_RESET_SPREAD, RESET_SPREAD
 from transmpc_mjx.training import build
 from transmpc_mjx.training.checkpoint import load_config, load_policy_params
 
@@ -27,6 +30,16 @@ def misses(plant, policy, params, states, references, horizons):
         target = refine.gauss_newton(plant, x, plan, r, h, steps=1)
         return jnp.abs((plan[0] - target[0]) / half)
     return np.asarray(jax.jit(jax.vmap(one))(states, references, horizons))
+
+
+def reach_past_resets(seed: int = 1, n: int = 200):
+    """Each accuracy state's largest offset in units of the reset half-widths (the draws of
+    ``vehicle.accuracy_set``, repeated in its order)."""
+    rng = np.random.default_rng(seed)
+    rng.uniform(0.0, 20.0, n)  # t0
+    offsets = np.stack([rng.uniform(-1.0, 1.0, n), rng.uniform(-1.0, 1.0, n), rng.uniform(-0.3, 0.3, n),
+                        rng.uniform(3.0, 7.0, n) - 5.0, rng.uniform(-0.3, 0.3, n), rng.uniform(-0.3, 0.3, n)], axis=1)
+    return np.max(np.abs(offsets) / (DEFAULT_RESET_SPREAD * np.asarray(RESET_SPREAD)), axis=1)
 
 
 def describe(name, m):
@@ -49,5 +62,10 @@ for run in sys.argv[1:]:
     acc_states, acc_refs = accuracy_set(plant, 200, seed=1, n_max=policy.n_max)
     for n in (1, 5, 10, 20):
         h = jnp.full(len(acc_states), n, jnp.int32)
-        describe(f"accuracy states seed 1, N {n}", misses(plant, policy, params, jnp.asarray(acc_states, jnp.float32),
-                                                          jnp.asarray(acc_refs, jnp.float32), h))
+        m = misses(plant, policy, params, jnp.asarray(acc_states, jnp.float32), jnp.asarray(acc_refs, jnp.float32), h)
+        describe(f"accuracy states seed 1, N {n}", m)
+        if n == 5:
+            reach = reach_past_resets()
+            bins = [("inside the resets", reach <= 1), ("1-1.5x", (reach > 1) & (reach <= 1.5)), ("> 1.5x", reach > 1.5)]
+            print("  N 5 first delta by reach past the resets (% of the range): " + ", ".join(
+                f"{label} ({mask.sum()} states) {50 * m[mask, 1].mean():.2f}" for label, mask in bins))

@@ -28,8 +28,10 @@ print(f"control score {100 * control:.3f}%")
 best = None
 for variant, members in variants.items():
     score = sum(s for s, _, _ in members) / len(members)
-    ok = variant != "fa-w0" and all(e for _, e, _ in members) and len(members) == 2
-    print(f"{variant}: score {100 * score:.3f}% ({score / control:.2f}x control), both eligible {ok}")
+    both_eligible = all(e for _, e, _ in members) and len(members) == 2
+    print(f"{variant}: score {100 * score:.3f}% ({score / control:.2f}x control), both eligible {both_eligible}"
+          + (" (the control)" if variant == "fa-w0" else ""))
+    ok = variant != "fa-w0" and both_eligible
     if ok and score <= 0.67 * control and (best is None or score < best[0]):
         best = (score, variant, min(members))
 if best is None:
