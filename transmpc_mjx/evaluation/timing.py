@@ -149,7 +149,7 @@ def run_timing(plant: Plant, controllers: dict, horizons, n_calls: int = 100, n_
     ipopt / policy}}, "throughput": {name: {batch: sequences/s}}, ...}`` where times and ratios are
     ``{"wall": s, "cpu": s}`` (see :func:`timed_call`).
     """
-    flush = before_each_call(flush_mb, idle_ms)
+    before = before_each_call(flush_mb, idle_ms)
     horizons = sorted(horizons)
     n_steps = n_warmup + n_calls
     n_rows = n_steps + max([*horizons, *(c.n_max for c in controllers.values())]) + 1
@@ -174,7 +174,7 @@ def run_timing(plant: Plant, controllers: dict, horizons, n_calls: int = 100, n_
                 block = inputs[horizon][start:start + BLOCK]
                 for _ in range(0 if name is None else BLOCK_WARMUP):
                     controller(*block[0])
-                times[name, horizon] += [timed_call(controller, x, r, flush)[1] for x, r in block]
+                times[name, horizon] += [timed_call(controller, x, r, before)[1] for x, r in block]
     for (name, horizon), calls in times.items():
         if name is not None:
             result["controllers"][name][horizon] = stats(calls[n_warmup:])

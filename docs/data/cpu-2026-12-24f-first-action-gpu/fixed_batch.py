@@ -16,10 +16,11 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from transmpc_mjx import refine
 from transmpc_mjx.evaluation.accuracy import accuracy_set
 from transmpc_mjx.training import build
 from transmpc_mjx.training.checkpoint import load_config, load_policy_params
+
+from miss_distribution import first_and_target  # this folder's script (sys.path[0] when run as a script)
 
 parser = argparse.ArgumentParser()
 parser.add_argument("--fitted", type=int, default=128)
@@ -45,13 +46,7 @@ acc_states, acc_refs = accuracy_set(plant, 200, seed=1, n_max=policy.n_max)
 accuracy = (jnp.asarray(acc_states, jnp.float32), jnp.asarray(acc_refs, jnp.float32), jnp.full(200, 5, jnp.int32))
 
 
-@jax.jit
-def firsts_and_targets(p, batch):
-    def one(s, r, h):
-        x = plant.observe(s)
-        plan = policy.apply(p, x, r, h)
-        return plan[0], refine.gauss_newton(plant, x, plan, r, h, steps=1)[0]
-    return jax.vmap(one)(*batch)
+firsts_and_targets = jax.jit(lambda p, batch: first_and_target(plant, policy, p, *batch))
 
 
 def miss(p, batch, target=None):

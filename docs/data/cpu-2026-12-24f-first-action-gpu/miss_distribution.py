@@ -21,15 +21,19 @@ from transmpc_mjx.training import build
 from transmpc_mjx.training.checkpoint import load_config, load_policy_params
 
 
-def misses(plant, policy, params, states, references, horizons):
-    half = 0.5 * (jnp.asarray(plant.u_high) - jnp.asarray(plant.u_low))
-
+def first_and_target(plant, policy, params, states, references, horizons):
+    """The policy's first actions and their one-step Gauss-Newton targets, (n, n_u) each (traceable)."""
     def one(s, r, h):
         x = plant.observe(s)
         plan = policy.apply(params, x, r, h)
-        target = refine.gauss_newton(plant, x, plan, r, h, steps=1)
-        return jnp.abs((plan[0] - target[0]) / half)
-    return np.asarray(jax.jit(jax.vmap(one))(states, references, horizons))
+        return plan[0], refine.gauss_newton(plant, x, plan, r, h, steps=1)[0]
+    return jax.vmap(one)(states, references, horizons)
+
+
+def misses(plant, policy, params, states, references, horizons):
+    """|(u_0 - u_0^GN) / half range| per state and input."""
+    first, target = jax.jit(lambda p: first_and_target(plant, policy, p, states, references, horizons))(params)
+    return np.asarray(jnp.abs((first - target) / (0.5 * (jnp.asarray(plant.u_high) - jnp.asarray(plant.u_low)))))
 
 
 def reach_past_resets(seed: int = 1, n: int = 200):
@@ -51,21 +55,26 @@ def describe(name, m):
     print(f"{name}: {cells} | mean sq {squared.mean():.2e}, worst 5% carry {worst.sum() / squared.sum():.0%}")
 
 
-for run in sys.argv[1:]:
-    config = load_config(run)
-    policy, trainer = build(config)
-    params = load_policy_params(run, trainer.init(jax.random.PRNGKey(0)).params)
-    plant = trainer.plant
-    print(f"== {run} (in % of the half range)")
-    states, references, horizons = trainer.evaluation_set
-    describe("held-out reset states, N 1..20", misses(plant, policy, params, states, references, horizons))
-    acc_states, acc_refs = accuracy_set(plant, 200, seed=1, n_max=policy.n_max)
-    for n in (1, 5, 10, 20):
-        h = jnp.full(len(acc_states), n, jnp.int32)
-        m = misses(plant, policy, params, jnp.asarray(acc_states, jnp.float32), jnp.asarray(acc_refs, jnp.float32), h)
-        describe(f"accuracy states seed 1, N {n}", m)
-        if n == 5:
-            reach = reach_past_resets()
-            bins = [("inside the resets", reach <= 1), ("1-1.5x", (reach > 1) & (reach <= 1.5)), ("> 1.5x", reach > 1.5)]
-            print("  N 5 first delta by reach past the resets (% of the range): " + ", ".join(
-                f"{label} ({mask.sum()} states) {50 * m[mask, 1].mean():.2f}" for label, mask in bins))
+def main(runs):
+    for run in runs:
+        config = load_config(run)
+        policy, trainer = build(config)
+        params = load_policy_params(run, trainer.init(jax.random.PRNGKey(0)).params)
+        plant = trainer.plant
+        print(f"== {run} (in % of the half range)")
+        states, references, horizons = trainer.evaluation_set
+        describe("held-out reset states, N 1..20", misses(plant, policy, params, states, references, horizons))
+        acc_states, acc_refs = accuracy_set(plant, 200, seed=1, n_max=policy.n_max)
+        for n in (1, 5, 10, 20):
+            h = jnp.full(len(acc_states), n, jnp.int32)
+            m = misses(plant, policy, params, jnp.asarray(acc_states, jnp.float32), jnp.asarray(acc_refs, jnp.float32), h)
+            describe(f"accuracy states seed 1, N {n}", m)
+            if n == 5:
+                reach = reach_past_resets()
+                bins = [("inside the resets", reach <= 1), ("1-1.5x", (reach > 1) & (reach <= 1.5)), ("> 1.5x", reach > 1.5)]
+                print("  N 5 first delta by reach past the resets (% of the range): " + ", ".join(
+                    f"{label} ({mask.sum()} states) {50 * m[mask, 1].mean():.2f}" for label, mask in bins))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
