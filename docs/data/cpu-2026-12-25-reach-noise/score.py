@@ -1,0 +1,42 @@
+"""PLAN.md's rule, applied. Per run: S_run (worst mean first-action error over N and inputs on the seed-1
+accuracy states), the mean cost gap per N, the worst validation J / J_IPOPT at N >= 10 on the CPU
+(validation_on_cpu.txt) and the GPU log's last chunk; per variant the mean S_run against the control's.
+    python docs/data/cpu-2026-12-25-reach-noise/score.py        (output: score.txt)
+"""
+import json
+import re
+from pathlib import Path
+
+HERE = Path(__file__).parent
+LAST = HERE.parent / "cpu-2026-12-24f-first-action-gpu"
+accuracy = {**json.load(open(LAST / "accuracy-seed1/accuracy.json"))["controllers"],
+            **json.load(open(HERE / "accuracy-seed1/accuracy.json"))["controllers"]}
+cpu_val = {}
+for text in (LAST / "validation_on_cpu.txt", HERE / "validation_on_cpu.txt"):
+    for m in re.finditer(r"^(\S+) \(cpu\): val_score ([0-9.]+)", text.read_text(), re.M):
+        cpu_val[Path(m.group(1)).name] = float(m.group(2))
+gpu_logs = {"fa-w0-s1": HERE.parents[1] / "data/gpu-2026-12-24f", "fa-w0-s2": HERE.parents[1] / "data/gpu-2026-12-24f"}
+
+candidates = ["vehicle-transmpc-paper", "fa-w0-s1", "fa-w0-s2", "wide-s1", "wide-s2", "big-s1", "big-s2",
+              "wide-big-s1", "wide-big-s2"]
+rows = {}
+for name in candidates:
+    cells = accuracy[name]
+    s_run = max(cells[n]["first_action"][u]["mean"] for n in cells for u in ("ax", "delta"))
+    gaps = [cells[n]["cost_gap"]["mean"] for n in cells]
+    eligible = max(gaps) <= 0.005 and cpu_val[name] <= 1.02
+    rows[name] = (s_run, eligible)
+    print(f"{name}: S_run {100 * s_run:.3f}%, cost gap " + " / ".join(f"{100 * g:.3f}" for g in gaps)
+          + f" % (N = {', '.join(cells)}), CPU val_score {cpu_val[name]:.4f}, eligible {eligible}")
+control = (rows["fa-w0-s1"][0] + rows["fa-w0-s2"][0]) / 2
+print(f"\ncontrol (fa-w0) score {100 * control:.3f}%")
+for variant in ("wide", "big", "wide-big"):
+    score = (rows[f"{variant}-s1"][0] + rows[f"{variant}-s2"][0]) / 2
+    print(f"{variant}: score {100 * score:.3f}% = {score / control:.2f}x the control: "
+          + ("helps (<= 0.9x)" if score <= 0.9 * control else "does not help (> 0.9x)"))
+eligible = [(s, name) for name, (s, ok) in rows.items() if ok]
+if eligible:
+    s, name = min(eligible)
+    print(f"\nreplacement: {name} (S_run {100 * s:.3f}%) replaces checkpoints/vehicle-transmpc-paper")
+else:
+    print("\nreplacement: no candidate is eligible; nothing is replaced")
