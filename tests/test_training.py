@@ -160,6 +160,7 @@ def test_nan_batch_is_skipped_not_applied(tiny_config):
     ({"buffer_size": 4}, "buffer_size"),
     ({"bogus": 1}, "unknown config option"),
     ({"ema_decay": 1.0}, "ema_decay"),
+    ({"task": "{reset_spread:1.0}"}, "task must be a JSON object"),  # what an unquoted --set task=... gives
 ])
 def test_bad_configs_rejected(overrides, message):
     with pytest.raises(ValueError, match=message):

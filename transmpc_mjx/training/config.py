@@ -100,6 +100,10 @@ class TrainConfig:
             problems.append(f"ema_decay must be in [0, 1), got {self.ema_decay}")
         if not self.learning_rate > 0:
             problems.append("learning_rate must be positive")
+        for name, example in (("model", '{"d_embed":64,"n_layers":2}'), ("task", '{"reset_spread":1.0}')):
+            if not isinstance(getattr(self, name), dict):
+                problems.append(f"{name} must be a JSON object such as {name}={example} (quote it in the shell), "
+                                f"got {getattr(self, name)!r}")
         if problems:
             raise ValueError("invalid training config: " + "; ".join(problems))
 
