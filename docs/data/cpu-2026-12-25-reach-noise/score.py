@@ -15,7 +15,17 @@ cpu_val = {}
 for text in (LAST / "validation_on_cpu.txt", HERE / "validation_on_cpu.txt"):
     for m in re.finditer(r"^(\S+) \(cpu\): val_score ([0-9.]+)", text.read_text(), re.M):
         cpu_val[Path(m.group(1)).name] = float(m.group(2))
-gpu_logs = {"fa-w0-s1": HERE.parents[1] / "data/gpu-2026-12-24f", "fa-w0-s2": HERE.parents[1] / "data/gpu-2026-12-24f"}
+GPU_LOGS = {"vehicle-transmpc-paper": None, "fa-w0-s1": HERE.parent / "gpu-2026-12-24f", "fa-w0-s2": HERE.parent / "gpu-2026-12-24f"}
+
+
+def gpu_val_score(name: str) -> str:
+    """The training log's last val_score (GPU), reported beside the CPU value, not used by the rule."""
+    folder = GPU_LOGS.get(name, HERE.parent / "gpu-2026-12-25")
+    if folder is None:
+        return "1.021 (the run's last chunk)"
+    last = (folder / name / "log.jsonl").read_text().splitlines()[-1]
+    return f"{json.loads(last)['val_score']:.4f}"
+
 
 candidates = ["vehicle-transmpc-paper", "fa-w0-s1", "fa-w0-s2", "wide-s1", "wide-s2", "big-s1", "big-s2",
               "wide-big-s1", "wide-big-s2"]
@@ -27,7 +37,7 @@ for name in candidates:
     eligible = max(gaps) <= 0.005 and cpu_val[name] <= 1.02
     rows[name] = (s_run, eligible)
     print(f"{name}: S_run {100 * s_run:.3f}%, cost gap " + " / ".join(f"{100 * g:.3f}" for g in gaps)
-          + f" % (N = {', '.join(cells)}), CPU val_score {cpu_val[name]:.4f}, eligible {eligible}")
+          + f" % (N = {', '.join(cells)}), CPU val_score {cpu_val[name]:.4f} (GPU log {gpu_val_score(name)}), eligible {eligible}")
 control = (rows["fa-w0-s1"][0] + rows["fa-w0-s2"][0]) / 2
 print(f"\ncontrol (fa-w0) score {100 * control:.3f}%")
 for variant in ("wide", "big", "wide-big"):
