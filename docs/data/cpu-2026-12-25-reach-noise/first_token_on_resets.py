@@ -9,16 +9,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from study_run import load_run, training_resets
 from transmpc_mjx.evaluation.accuracy import accuracy_set
 from transmpc_mjx.refine import gauss_newton
-from transmpc_mjx.training import build
-from transmpc_mjx.training.checkpoint import load_config, load_policy_params
 
 run = sys.argv[1]
-config = load_config(run)
-policy, trainer = build(config)
-plant = trainer.plant
-params = load_policy_params(run, trainer.init(jax.random.PRNGKey(0)).params)
+config, policy, trainer, plant, params = load_run(run)
 span = np.asarray(plant.u_high) - np.asarray(plant.u_low)
 
 
@@ -31,8 +27,7 @@ def first_miss(s, r, h):
     return jax.vmap(one)(s, r, h)
 
 
-envs = trainer._reset(jax.random.PRNGKey(12), 2048)
-reset_states, reset_refs = envs.states, trainer._windows(envs)
+reset_states, reset_refs, _ = training_resets(trainer, 12, 2048)
 acc_states, acc_refs = accuracy_set(plant, 200, 1, config.n_max)
 acc_states = jax.vmap(plant.embed)(jnp.asarray(acc_states, jnp.float32))
 print(f"{run}: first action's mean |u - u_GN1| / range, ax / delta (%)")

@@ -11,22 +11,18 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from study_run import load_run, training_resets
 from transmpc_mjx.evaluation.accuracy import accuracy_set, ipopt_optima
 from transmpc_mjx.mpc import IpoptOptions
 from transmpc_mjx.policies.transmpc import squash_to_box
 from transmpc_mjx.refine import gauss_newton
-from transmpc_mjx.training import build
-from transmpc_mjx.training.checkpoint import load_config, load_policy_params
 
 p = argparse.ArgumentParser()
 p.add_argument("run")
 p.add_argument("--steps", type=int, default=3000)
 p.add_argument("--batch", type=int, default=4096)
 args = p.parse_args()
-config = load_config(args.run)
-policy, trainer = build(config)
-plant = trainer.plant
-params = load_policy_params(args.run, trainer.init(jax.random.PRNGKey(0)).params)
+config, policy, trainer, plant, params = load_run(args.run)
 span = jnp.asarray(plant.u_high) - jnp.asarray(plant.u_low)
 
 
@@ -47,8 +43,7 @@ def token_data(s, r, h):
 
 
 def resets(seed, n, chunk=2048):
-    envs = trainer._reset(jax.random.PRNGKey(seed), n)
-    s, r, h = envs.states, trainer._windows(envs), envs.horizons
+    s, r, h = training_resets(trainer, seed, n)
     parts = [token_data(s[i:i + chunk], r[i:i + chunk], h[i:i + chunk]) for i in range(0, n, chunk)]
     tokens, targets = (np.concatenate([np.asarray(part[k]) for part in parts]) for k in range(2))
     valid = np.arange(config.n_max)[None, :] < np.asarray(h)[:, None]

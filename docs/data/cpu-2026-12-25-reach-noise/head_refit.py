@@ -15,9 +15,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from study_run import load_run, training_resets
 from transmpc_mjx.refine import gauss_newton
-from transmpc_mjx.training import build
-from transmpc_mjx.training.checkpoint import load_config, load_policy_params, save_policy
+from transmpc_mjx.training.checkpoint import save_policy
 
 p = argparse.ArgumentParser()
 p.add_argument("run")
@@ -26,12 +26,8 @@ p.add_argument("--states", type=int, default=16384)
 p.add_argument("--chunk", type=int, default=2048)
 args = p.parse_args()
 
-config = load_config(args.run)
-policy, trainer = build(config)
-plant = trainer.plant
-params = load_policy_params(args.run, trainer.init(jax.random.PRNGKey(0)).params)
-envs = trainer._reset(jax.random.PRNGKey(7), args.states)
-states, references, horizons = envs.states, trainer._windows(envs), envs.horizons
+config, policy, trainer, plant, params = load_run(args.run)
+states, references, horizons = training_resets(trainer, 7, args.states)
 half = 0.5 * (jnp.asarray(plant.u_high) - jnp.asarray(plant.u_low))
 mid = 0.5 * (jnp.asarray(plant.u_high) + jnp.asarray(plant.u_low))
 
