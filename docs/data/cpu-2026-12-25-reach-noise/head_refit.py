@@ -74,7 +74,6 @@ for sweep in range(3):
 out = Path(args.out)
 out.mkdir(parents=True, exist_ok=True)
 shutil.copy(Path(args.run) / "config.json", out / "config.json")
-refit = jax.tree.map(lambda a: a, params)
-refit["params"]["decode_out"] = {"kernel": jnp.asarray(W[:-1], jnp.float32), "bias": jnp.asarray(W[-1], jnp.float32)}
-save_policy(out, refit)
+decode_out = {"kernel": jnp.asarray(W[:-1], jnp.float32), "bias": jnp.asarray(W[-1], jnp.float32)}
+save_policy(out, {**params, "params": {**params["params"], "decode_out": decode_out}})
 print(f"written: {out}")

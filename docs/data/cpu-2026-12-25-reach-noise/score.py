@@ -4,17 +4,15 @@ accuracy states), the mean cost gap per N, the worst validation J / J_IPOPT at N
     python docs/data/cpu-2026-12-25-reach-noise/score.py        (output: score.txt)
 """
 import json
-import re
 from pathlib import Path
+
+from scoring import cpu_val_scores, judge
 
 HERE = Path(__file__).parent
 LAST = HERE.parent / "cpu-2026-12-24f-first-action-gpu"
 accuracy = {**json.load(open(LAST / "accuracy-seed1/accuracy.json"))["controllers"],
             **json.load(open(HERE / "accuracy-seed1/accuracy.json"))["controllers"]}
-cpu_val = {}
-for text in (LAST / "validation_on_cpu.txt", HERE / "validation_on_cpu.txt"):
-    for m in re.finditer(r"^(\S+) \(cpu\): val_score ([0-9.]+)", text.read_text(), re.M):
-        cpu_val[Path(m.group(1)).name] = float(m.group(2))
+cpu_val = cpu_val_scores(LAST / "validation_on_cpu.txt", HERE / "validation_on_cpu.txt")
 GPU_LOGS = {"vehicle-transmpc-paper": None, "fa-w0-s1": HERE.parent / "gpu-2026-12-24f", "fa-w0-s2": HERE.parent / "gpu-2026-12-24f"}
 
 
@@ -29,15 +27,7 @@ def gpu_val_score(name: str) -> str:
 
 candidates = ["vehicle-transmpc-paper", "fa-w0-s1", "fa-w0-s2", "wide-s1", "wide-s2", "big-s1", "big-s2",
               "wide-big-s1", "wide-big-s2"]
-rows = {}
-for name in candidates:
-    cells = accuracy[name]
-    s_run = max(cells[n]["first_action"][u]["mean"] for n in cells for u in ("ax", "delta"))
-    gaps = [cells[n]["cost_gap"]["mean"] for n in cells]
-    eligible = max(gaps) <= 0.005 and cpu_val[name] <= 1.02
-    rows[name] = (s_run, eligible)
-    print(f"{name}: S_run {100 * s_run:.3f}%, cost gap " + " / ".join(f"{100 * g:.3f}" for g in gaps)
-          + f" % (N = {', '.join(cells)}), CPU val_score {cpu_val[name]:.4f} (GPU log {gpu_val_score(name)}), eligible {eligible}")
+rows = {name: judge(name, accuracy[name], cpu_val[name], gpu_val_score(name)) for name in candidates}
 control = (rows["fa-w0-s1"][0] + rows["fa-w0-s2"][0]) / 2
 print(f"\ncontrol (fa-w0) score {100 * control:.3f}%")
 for variant in ("wide", "big", "wide-big"):
