@@ -17,7 +17,7 @@ import pytest
 from onnx import helper
 
 from transmpc_mjx import Controller, get_plant, load_controller, make_policy
-from transmpc_mjx.deploy import transmpc_onnx
+from transmpc_mjx.deploy import onnx_export, transmpc_onnx
 from transmpc_mjx.deploy.lowering import Graph, Tensor, lower_jaxpr, prune
 from transmpc_mjx.deploy.onnx_export import IR_VERSION, action_differences, export_onnx, export_onnx_run, graphs_of
 from transmpc_mjx.export import sample_problems
@@ -141,11 +141,13 @@ def test_int8_export_quantises_the_wide_products_and_stays_close(wide_run_dir, t
     np.testing.assert_allclose(int8(state, reference), graph(state, reference), atol=1e-6)  # in memory = on disk
 
 
-def test_int8_settings_that_cannot_apply_are_refused(run_dir, wide_run_dir, exported, tmp_path):
+def test_int8_settings_that_cannot_apply_are_refused(run_dir, wide_run_dir, exported, tmp_path, monkeypatch):
     _, folder = exported
     export_onnx(wide_run_dir, tmp_path / "both", per_horizon=True)
-    with pytest.raises(ValueError, match=r"holds other graphs \(policy_N01.onnx"):
-        export_onnx(wide_run_dir, tmp_path / "both", quantize="int8")  # float32 per-N graphs would win on load
+    with monkeypatch.context() as patch:  # the folder is refused before any graph is built or quantised
+        patch.setattr(onnx_export, "policy_model", lambda *args, **kwargs: pytest.fail("a graph was built first"))
+        with pytest.raises(ValueError, match=r"holds other graphs \(policy_N01.onnx"):
+            export_onnx(wide_run_dir, tmp_path / "both", quantize="int8")  # float32 per-N graphs would win on load
     export_onnx(wide_run_dir, tmp_path / "int8", quantize="int8")
     shutil.copy(tmp_path / "both" / "policy_N03.onnx", tmp_path / "int8")
     shutil.copy(tmp_path / "both" / "policy_N03.onnx.json", tmp_path / "int8")

@@ -141,30 +141,35 @@ def sidecar(controller, model_bytes: bytes, horizons, fixed_shape: bool, attenti
             "sha256": hashlib.sha256(model_bytes).hexdigest()}
 
 
-def graphs_of(controller, per_horizon: bool = False, attention: str = "fused", config: dict | None = None,
-              quantize: str | None = None):
-    """``[(file name, model bytes, sidecar)]`` of a Controller or HorizonSet: one any-N graph, plus a
-    fixed-shape graph per N with ``per_horizon``; fixed-horizon members give their N only.
-    ``quantize="int8"``: every graph's wide products in int8 (:mod:`.quantize`)."""
+def graph_plan(controller, per_horizon: bool = False) -> list:
+    """``[(file name, member, N or None)]``: the graphs an export of a Controller or HorizonSet writes,
+    one any-N graph (N None) per member, plus a fixed-shape graph per N with ``per_horizon``;
+    fixed-horizon members give their N only. Cheap: nothing is traced."""
     from transmpc_mjx.controller import HorizonSet
 
-    check_quantize(quantize)
     members = controller.members.values() if isinstance(controller, HorizonSet) else [controller]
-    out = []
-
-    def add(file_name, member, model, horizons, fixed_shape):
-        data, record = quantize_int8(model) if quantize == "int8" else (model.SerializeToString(), None)
-        out.append((file_name, data, sidecar(member, data, horizons, fixed_shape, attention, config, controller.name,
-                                             record)))
-
+    plan = []
     for member in members:
         fixed = member.policy.fixed_horizon
         if fixed is None:
-            add("policy.onnx", member, policy_model(member.policy, member.params, attention=attention),
-                range(1, member.n_max + 1), False)
+            plan.append(("policy.onnx", member, None))
         for n in [fixed] if fixed is not None else (range(1, member.n_max + 1) if per_horizon else []):
-            add(f"policy_N{n:02d}.onnx", member, policy_model(member.policy, member.params, horizon=n,
-                                                              attention=attention), [n], True)
+            plan.append((f"policy_N{n:02d}.onnx", member, n))
+    return plan
+
+
+def graphs_of(controller, per_horizon: bool = False, attention: str = "fused", config: dict | None = None,
+              quantize: str | None = None):
+    """``[(file name, model bytes, sidecar)]`` of the graphs of :func:`graph_plan`.
+    ``quantize="int8"``: every graph's wide products in int8 (:mod:`.quantize`)."""
+    check_quantize(quantize)
+    out = []
+    for file_name, member, horizon in graph_plan(controller, per_horizon):
+        model = policy_model(member.policy, member.params, horizon=horizon, attention=attention)
+        data, record = quantize_int8(model) if quantize == "int8" else (model.SerializeToString(), None)
+        horizons = range(1, member.n_max + 1) if horizon is None else [horizon]
+        out.append((file_name, data, sidecar(member, data, horizons, horizon is not None, attention, config,
+                                             controller.name, record)))
     return out
 
 
@@ -184,11 +189,14 @@ def export_onnx(run_dir, out_dir, per_horizon: bool = False, attention: str = "f
     from transmpc_mjx.controller import load_controller
 
     out_dir = Path(out_dir)
-    graphs = graphs_of(load_controller(run_dir), per_horizon, attention, run_config(run_dir), quantize)
-    others = sorted(f.name for f in out_dir.glob("*.onnx") if f.name not in {name for name, _, _ in graphs})
+    check_quantize(quantize)
+    controller = load_controller(run_dir)
+    names = {name for name, _, _ in graph_plan(controller, per_horizon)}
+    others = sorted(f.name for f in out_dir.glob("*.onnx") if f.name not in names)
     if others:  # a folder loads every graph in it: an older export's graphs would serve their N instead
         raise ValueError(f"{out_dir} holds other graphs ({', '.join(others)}) that a load of the folder would mix "
                          "with this export: export into an empty folder")
+    graphs = graphs_of(controller, per_horizon, attention, run_config(run_dir), quantize)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
     for name, model, meta in graphs:
