@@ -280,3 +280,16 @@ def test_task_options_shape_the_training_task():
         get_plant("diffdrive-smooth", task_options={"reset_spread": 0.5})
     with pytest.raises(ValueError, match="unknown reference family key"):
         get_plant("vehicle", task_options={"reference_family": {"grpah": 1}})
+
+
+def test_sample_problems_draws_the_training_resets(tiny_config):
+    _, trainer = build(tiny_config)
+    key = jax.random.PRNGKey(3)
+    states, references, horizons = trainer.sample_problems(key, 64)
+    assert states.shape == (64, trainer.plant.n_x) and references.shape == (64, tiny_config.n_max, trainer.plant.n_ref)
+    assert 1 <= int(horizons.min()) and int(horizons.max()) <= tiny_config.n_max and len(set(np.asarray(horizons))) > 1
+    again = trainer.sample_problems(key, 64)
+    assert all(np.array_equal(a, b) for a, b in zip((states, references, horizons), again))  # deterministic
+    wide = build(tiny_config.replace(task={"reset_spread": 1.0}))[1].sample_problems(key, 64)[0]
+    narrow = build(tiny_config.replace(task={"reset_spread": 0.2}))[1].sample_problems(key, 64)[0]
+    assert np.abs(wide[:, 1]).max() > 2 * np.abs(narrow[:, 1]).max()  # the task's reset spread (lateral offset)

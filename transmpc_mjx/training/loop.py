@@ -139,6 +139,13 @@ class Trainer:
         horizons = jax.vmap(lambda k: sample_horizons(k, (), self.policy))(k_h)
         return Environments(states=states, tables=tables, t=jnp.zeros(n, jnp.int32), horizons=horizons)
 
+    def sample_problems(self, key, n: int):
+        """``(states, references, horizons)`` of ``n`` fresh episodes' first steps, drawn as training
+        draws its resets (the task's reference family, reset spread and horizon sampler): the
+        training distribution's start problems, for diagnostics of a run on the states it trains on."""
+        envs = self._reset(key, n)
+        return envs.states, self._windows(envs), envs.horizons
+
     def _windows(self, envs: Environments):
         return jax.vmap(reference_window, in_axes=(0, 0, None))(envs.tables, envs.t, self.config.n_max)
 
@@ -192,11 +199,11 @@ class Trainer:
 
     def _evaluation_set(self, key, size: int = 256):
         """Held-out reset states with every horizon in turn: the cost curve logged per chunk."""
-        envs = self._reset(key, size)
+        states, references, _ = self.sample_problems(key, size)
         horizons = 1 + jnp.arange(size, dtype=jnp.int32) % self.policy.n_max
         if self.policy.fixed_horizon is not None:
             horizons = jnp.full(size, self.policy.fixed_horizon, jnp.int32)
-        return envs.states, self._windows(envs), horizons
+        return states, references, horizons
 
     def evaluation_cost(self, params):
         """Mean cost per step, V / N, of the policy on the held-out set."""

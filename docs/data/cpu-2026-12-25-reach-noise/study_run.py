@@ -16,5 +16,4 @@ def load_run(run):
 
 def training_resets(trainer, seed: int, n: int):
     """``n`` fresh episodes' start states, reference windows and horizons (drawn by the trainer's own sampler)."""
-    envs = trainer._reset(jax.random.PRNGKey(seed), n)
-    return envs.states, trainer._windows(envs), envs.horizons
+    return trainer.sample_problems(jax.random.PRNGKey(seed), n)
