@@ -9,5 +9,6 @@ validation = validation_scores(HERE / "validation_cells-depth.txt")
 rows = {name: judge(name, accuracy[name], *validation[name]) for name in ("d3-10k", "d6-10k")}
 ratio = rows["d6-10k"]["s_run"] / rows["d3-10k"]["s_run"]
 reading = ("the encoder's depth limits the first action" if ratio <= 0.8 else
-           "depth does not limit it" if 0.9 <= ratio <= 1.1 else "undecided (between the reading's bands)")
+           "depth does not limit it" if 0.9 <= ratio <= 1.1 else
+           "undecided (between the reading's bands)" if ratio < 0.9 else "outside the reading's bands (depth hurts)")
 print(f"\nS_run d6 / d3 = {ratio:.2f}x: {reading}")
