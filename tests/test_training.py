@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from transmpc_mjx import load_controller
-from transmpc_mjx.training import build, preset_config, train
+from transmpc_mjx.training import build, load_run, preset_config, train
 from transmpc_mjx.training.buffer import ReplayBuffer
 
 
@@ -293,3 +293,11 @@ def test_sample_problems_draws_the_training_resets(tiny_config):
     wide = build(tiny_config.replace(task={"reset_spread": 1.0}))[1].sample_problems(key, 64)[0]
     narrow = build(tiny_config.replace(task={"reset_spread": 0.2}))[1].sample_problems(key, 64)[0]
     assert np.abs(wide[:, 1]).max() > 2 * np.abs(narrow[:, 1]).max()  # the task's reset spread (lateral offset)
+
+
+def test_load_run_gives_the_runs_trainer_and_trained_parameters(tiny_run, tiny_config):
+    run_dir, _ = tiny_run
+    _, trainer, params = load_run(run_dir)
+    assert trainer.config == tiny_config
+    expected = load_controller(run_dir).params
+    assert jax.tree.all(jax.tree.map(np.array_equal, params, expected))

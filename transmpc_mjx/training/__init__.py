@@ -1,13 +1,13 @@
 """Training: configuration, the compiled loop, checkpoints, and the ``train`` entry point.
 
-The configuration imports no jax; ``train``, ``build`` and ``TrainResult`` load on first use.
+The configuration imports no jax; ``train``, ``build``, ``load_run`` and ``TrainResult`` load on first use.
 """
 import importlib
 
 from transmpc_mjx.training.config import PRESETS, TrainConfig, parse_overrides, preset_config
 
-_RUN = ("TrainResult", "build", "train")
-__all__ = ["PRESETS", "TrainConfig", "TrainResult", "build", "parse_overrides", "preset_config", "train"]
+_RUN = ("TrainResult", "build", "load_run", "train")
+__all__ = ["PRESETS", "TrainConfig", "TrainResult", "build", "load_run", "parse_overrides", "preset_config", "train"]
 
 
 def __getattr__(name: str):

@@ -42,6 +42,15 @@ def build(config: TrainConfig) -> tuple[Policy, Trainer]:
     return policy, Trainer(config, plant, policy)
 
 
+def load_run(run_dir: str | Path) -> tuple[Policy, Trainer, dict]:
+    """A trained run folder as its trainer sees it: the policy and trainer its ``config.json``
+    describes and the parameters in its ``policy/``; for diagnostics that need the run's own task
+    (``trainer.evaluate``, ``trainer.sample_problems``). Deployment loads with ``load_controller``."""
+    policy, trainer = build(run_folder.load_config(run_dir))
+    params = checkpoint.load_policy_params(run_dir, jax.eval_shape(policy.init, jax.random.PRNGKey(0)))
+    return policy, trainer, params
+
+
 def train(config: TrainConfig, run_dir: str | Path | None = None, resume: bool = False,
           callback: Callable[[dict], None] | None = None, stop_after: int | None = None,
           time_limit: float | None = None, overwrite: bool = False) -> TrainResult:

@@ -2,16 +2,13 @@
 its own task (the trainer's reset sampler: reset spread, reference family and horizons of the run's config)."""
 import jax
 
-from transmpc_mjx.training import build
-from transmpc_mjx.training.checkpoint import load_config, load_policy_params
+from transmpc_mjx.training import load_run as load_training_run
 
 
 def load_run(run):
     """(config, policy, trainer, plant, params) of a run folder."""
-    config = load_config(run)
-    policy, trainer = build(config)
-    params = load_policy_params(run, trainer.init(jax.random.PRNGKey(0)).params)
-    return config, policy, trainer, trainer.plant, params
+    policy, trainer, params = load_training_run(run)
+    return trainer.config, policy, trainer, trainer.plant, params
 
 
 def training_resets(trainer, seed: int, n: int):

@@ -18,14 +18,9 @@ def accuracy_cells(folder: Path) -> dict:
     return json.load(open(folder / "accuracy.json"))["controllers"]
 
 
-def run_name(path: str) -> str:
-    """A run's name from its folder; 64c363d's checkpoint (restored under /tmp/old64/) is told apart by a suffix."""
-    return Path(path).name + ("-64c363d" if path.startswith("/tmp/old64/") else "")
-
-
 def validation_scores(file: Path) -> dict:
     """(val_score, val_ratio) per run name of a validation_cells.py output."""
-    return {run_name(m.group(1)): (float(m.group(2)), float(m.group(3))) for m in re.finditer(
+    return {m.group(1): (float(m.group(2)), float(m.group(3))) for m in re.finditer(
         r"^(\S+) \(cpu\): val_score ([0-9.]+), val_ratio ([0-9.]+)", file.read_text(), re.M)}
 
 

@@ -7,12 +7,10 @@ import sys
 
 import jax
 
-from transmpc_mjx.training import build
-from transmpc_mjx.training.checkpoint import load_config, load_policy_params
+from transmpc_mjx.training import load_run
 
 for run in sys.argv[1:]:
-    policy, trainer = build(load_config(run))
-    params = load_policy_params(run, trainer.init(jax.random.PRNGKey(0)).params)
+    _, trainer, params = load_run(run)
     metrics = trainer.evaluate(params)
     scored = sum(int(label.rsplit("/N", 1)[1]) >= 10 for label in trainer.validation.labels)
     print(f"{run} ({jax.devices()[0].platform}): {scored} cells at N >= 10, mean {float(metrics['val_score_mean']):.4f}, "
