@@ -205,6 +205,33 @@ def test_the_contact_study_variants_change_what_they_say():
         assert low < wheel / turn[1] < high
 
 
+def test_randomised_steering_is_a_gain_on_the_command_and_nominal_where_embedded():
+    """With ``steering_gain_range`` the MJX vehicle carries its episode's steering gain g in s:
+    one step with g is the nominal car's step under the command g * delta (the same jitted
+    program family, to float32 rounding), ``embed`` gives g = 1 (evaluation drives the nominal
+    car), and ``randomize`` draws g inside the range, differently per key."""
+    from transmpc_mjx.plants import mjx_robots
+
+    nominal = mjx_robots.vehicle_model()
+    randomised = mjx_robots.vehicle_model(steering_gain_range=(0.6, 1.0))
+    x0 = jnp.asarray([0.3, -0.2, 0.1, 5.0, 0.1, 0.05])
+    s0 = randomised.embed(x0)
+    assert s0.shape == (7,) and float(s0[6]) == 1.0
+    assert randomised.info["steering_gain_range"] == [0.6, 1.0] and nominal.randomize is None
+    gains = jax.vmap(lambda k: randomised.randomize(k, s0)[6])(jax.random.split(jax.random.PRNGKey(0), 64))
+    assert 0.6 <= float(gains.min()) < 0.65 and 0.95 < float(gains.max()) <= 1.0
+    step, nominal_step = jax.jit(randomised.step), jax.jit(nominal.step)
+    u = jnp.asarray([0.5, 0.2])
+    s_slow = s0.at[6].set(0.7)
+    np.testing.assert_allclose(randomised.observe(step(s_slow, u)), nominal.observe(nominal_step(nominal.embed(x0),
+                               u * jnp.asarray([1.0, 0.7]))), rtol=1e-5, atol=1e-6)
+    turned = [float(randomised.observe(step(s, u))[5]) for s in (s0, s_slow)]
+    assert turned[1] < turned[0]  # less steering, less yaw rate
+    assert float(step(s_slow, u)[6]) == pytest.approx(0.7)  # the gain rides along unchanged
+    with pytest.raises(ValueError, match="steering_gain_range"):
+        mjx_robots.vehicle_model(steering_gain_range=(1.0, 0.5))
+
+
 @pytest.mark.parametrize("make, x0", [
     pytest.param(make_vehicle_mjx, [0.3, -0.2, 0.1, 4.0, 0.2, 0.1], id="vehicle"),  # the GPU default's check in CI
     pytest.param(make_diffdrive_mjx, [0.3, -0.2, 0.1, 0.5, 0.3, 2.0, 0.4, 0.3], id="diffdrive", marks=pytest.mark.slow)])

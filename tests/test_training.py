@@ -301,3 +301,16 @@ def test_load_run_gives_the_runs_trainer_and_trained_parameters(tiny_run, tiny_c
     assert trainer.config == tiny_config
     expected = load_controller(run_dir).params
     assert jax.tree.all(jax.tree.map(np.array_equal, params, expected))
+
+
+def test_physics_options_randomise_the_training_episodes_only(tiny_config):
+    """``physics`` reaches the model's factory: with the MJX vehicle's ``steering_gain_range`` every
+    training reset draws its own steering gain (carried in the simulation state), while the
+    validation runs start from the nominal car; a model without such options refuses them by name."""
+    _, trainer = build(tiny_config.replace(dynamics="mjx", physics={"steering_gain_range": [0.6, 1.0]}))
+    states = np.asarray(trainer.sample_problems(jax.random.PRNGKey(3), 64)[0])
+    assert states.shape[1] == 7 and 0.6 <= states[:, 6].min() < 0.7 and 0.9 < states[:, 6].max() <= 1.0
+    assert np.all(trainer.validation.starts[:, 6] == 1.0)
+    assert trainer.plant.extra["steering_gain_range"] == [0.6, 1.0]
+    with pytest.raises(ValueError, match="the analytic model of 'vehicle' takes no model options"):
+        build(tiny_config.replace(physics={"steering_gain_range": [0.6, 1.0]}))

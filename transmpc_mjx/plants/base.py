@@ -115,6 +115,10 @@ class Model:
       state_limits: the controllers' input domain on the state, ``|x_i| <= state_limits[i]``
         (empty: :data:`DEFAULT_LIMIT` for every component).
       info: facts about the model recorded with the plant (MJCF file, sub-steps, MuJoCo model).
+      randomize: ``(key, s) -> s`` in JAX, a training episode's simulation state with the model's
+        randomised physical parameters drawn (domain randomisation: they ride in ``s``, which the
+        policy never sees); None: every episode runs the nominal model. ``embed`` always gives
+        the nominal parameters, so closed-loop evaluation, validation and planners run the nominal model.
     """
 
     name: str
@@ -130,6 +134,7 @@ class Model:
     embed: Callable[..., Any] = lambda x: x
     state_limits: tuple[float, ...] = ()
     info: dict = field(default_factory=dict)
+    randomize: Callable[..., Any] | None = None
 
     def __post_init__(self):
         if self.kind not in MODEL_KINDS:
@@ -259,6 +264,7 @@ class Plant:
     state_limits: tuple[float, ...] = ()
     reference_limits: tuple[float, ...] = ()
     place_path: Callable[..., Any] = path_as_given
+    randomize: Callable[..., Any] | None = None
     in_float64: Callable[[], "Plant"] | None = None
     model: Model | None = None
     task: Task | None = None
@@ -275,7 +281,8 @@ class Plant:
             object.__setattr__(self, "model", Model(
                 name=self.name, kind=self.dynamics_kind, dt=self.dt, state_names=self.state_names,
                 input_names=self.input_names, u_low=self.u_low, u_high=self.u_high, dynamics=self.dynamics,
-                step=self.step, observe=self.observe, embed=self.embed, state_limits=self.state_limits, info=info))
+                step=self.step, observe=self.observe, embed=self.embed, state_limits=self.state_limits, info=info,
+                randomize=self.randomize))
         if self.step is None:
             object.__setattr__(self, "step", self.model.step)
         if self.task is None:
@@ -339,4 +346,5 @@ def compose(model: Model, task: Task) -> Plant:
         observe=model.observe, embed=model.embed, input_weights=task.input_weights, dynamics_kind=model.kind,
         extra={"task": task.kind, **task.options, **model.info}, mirror=task.mirror,
         validation_paths=task.validation_paths, state_limits=model.state_limits,
-        reference_limits=task.reference_limits, place_path=task.place_path, model=model, task=task)
+        reference_limits=task.reference_limits, place_path=task.place_path, randomize=model.randomize,
+        model=model, task=task)

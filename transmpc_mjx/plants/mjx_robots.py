@@ -8,6 +8,7 @@ compiled and differentiated; they change the speed, not the values.
 """
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 
 from transmpc_mjx.plants import diffdrive, vehicle
@@ -27,10 +28,19 @@ def _weld_steering(spec) -> None:
 
 
 def vehicle_model(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "vehicle.xml", steering_drag: bool = False,
-                  **step_options) -> Model:
+                  steering_gain_range: tuple[float, float] | None = None, **step_options) -> Model:
     """The vehicle of docs/problem.md on MJX: s = [qpos, qvel] of ``vehicle.xml`` with the steering welded
     (s = [px, py, phi, vx_world, vy_world, w]), x = [px, py, phi, vx, vy, w] with body-frame
-    speeds, input [ax, delta]. ``steering_drag`` adds the front tyre force's component along the
+    speeds, input [ax, delta].
+
+    ``steering_gain_range`` ([low, high], 0 < low <= high) randomises the steering for training:
+    the front wheels turn by g * delta, with g drawn per training episode uniformly from the range
+    (``Model.randomize``) and carried as s[6]; ``embed`` sets g = 1, so evaluation and planners run
+    the nominal car. Real steering stands short of its command (compliance, servo and tyre
+    friction; MuJoCo's contact twin turns its wheels to 0.6-1.0 of it, docs/results.md), so a
+    controller trained for one exact gain can overfit to it.
+
+    ``steering_drag`` adds the front tyre force's component along the
     chassis (-F_yf sin delta), which the law's small-steering-angle form leaves out (a study variant,
     ``scripts/contact_gap_factors.py``; the training plant keeps the documented law). It takes F_yf
     from the explicit law, 1.2-1.5x the force MuJoCo's implicit step applies at 8-3 m/s, and has no
@@ -39,22 +49,37 @@ def vehicle_model(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "vehicle.xml", stee
     chassis = PlanarBody(model)
     ctrl = Ctrl(model, ("drive", "front_slip", "front_steer", "rear_slip"))
     mass = float(model.body_subtreemass[model.body("chassis").id])
+    gain = chassis.size  # s[gain]: the episode's steering gain, where randomised
+    if steering_gain_range is not None:
+        low, high = (float(v) for v in steering_gain_range)
+        if not 0.0 < low <= high:
+            raise ValueError(f"steering_gain_range must be [low, high] with 0 < low <= high, got {steering_gain_range}")
 
     def tyre_law(s0, data, u):
         vx, vy = chassis.body_velocity(data)
         inverse_speed = 1.0 / jnp.maximum(vx, V_MIN)
+        delta = u[1] if steering_gain_range is None else s0[gain] * u[1]
         drive = mass * u[0]
         if steering_drag:
-            front = vehicle.KF * ((vy + vehicle.LF * data.qvel[chassis.dofs[2]]) * inverse_speed - u[1])
-            drive = drive - front * jnp.sin(u[1])
-        return ctrl(drive=drive, front_slip=inverse_speed, front_steer=-u[1], rear_slip=inverse_speed)
+            front = vehicle.KF * ((vy + vehicle.LF * data.qvel[chassis.dofs[2]]) * inverse_speed - delta)
+            drive = drive - front * jnp.sin(delta)
+        return ctrl(drive=drive, front_slip=inverse_speed, front_steer=-delta, rear_slip=inverse_speed)
 
+    def embed(x):
+        s = chassis.state(*(x[i] for i in range(6)))
+        return s if steering_gain_range is None else jnp.concatenate([s, jnp.ones(1, s.dtype)])
+
+    def randomize(key, s):
+        return s.at[gain].set(jax.random.uniform(key, (), s.dtype, low, high))
+
+    info = step_info(xml, n_substeps, **step_options)
+    if steering_gain_range is not None:
+        info["steering_gain_range"] = [low, high]
     return Model(
         name="vehicle", kind="mjx", dt=vehicle.T, state_names=vehicle.STATE_NAMES, input_names=vehicle.INPUT_NAMES,
         u_low=vehicle.U_LOW, u_high=vehicle.U_HIGH, step=make_step(model, tyre_law, n_substeps, **step_options),
-        observe=lambda s: jnp.stack(chassis.pose_velocity(s)),
-        embed=lambda x: chassis.state(*(x[i] for i in range(6))), state_limits=vehicle.STATE_LIMITS,
-        info=step_info(xml, n_substeps, **step_options))
+        observe=lambda s: jnp.stack(chassis.pose_velocity(s)), embed=embed, state_limits=vehicle.STATE_LIMITS,
+        info=info, randomize=None if steering_gain_range is None else randomize)
 
 
 def diffdrive_model(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "diffdrive.xml", **step_options) -> Model:

@@ -134,16 +134,19 @@ def _load(target: str) -> Callable:
     return getattr(importlib.import_module(module), function)
 
 
-def resolve(name: str, dynamics: str | None = None, task_options: dict | None = None):
+def resolve(name: str, dynamics: str | None = None, task_options: dict | None = None,
+            model_options: dict | None = None):
     """The plant ``name`` names (:func:`parse`), composed of its task and model.
 
     ``task_options`` are keyword arguments of the task's factory that shape its training task
-    (for the vehicle: ``reference_family``, ``reset_spread``). An MJX plant (built in JAX's
+    (for the vehicle: ``reference_family``, ``reset_spread``); ``model_options`` those of its
+    model's factory (for the MJX vehicle: ``steering_gain_range``, the training episodes' domain
+    randomisation). An MJX plant (built in JAX's
     default float32) can build itself again in float64 (``Plant.in_float64``), for planners
     that need exact gradients; it builds that copy once, so the planners on one plant share it
     (and what is compiled per plant object, ``mpc.mjx_ipopt.compiled_cost``).
     """
-    plant = _build(name, dynamics, task_options)
+    plant = _build(name, dynamics, task_options, model_options)
     if plant.dynamics_kind != "mjx":
         return plant
 
@@ -152,36 +155,41 @@ def resolve(name: str, dynamics: str | None = None, task_options: dict | None = 
         import jax
 
         with jax.enable_x64(True):
-            return _build(name, dynamics, task_options)
+            return _build(name, dynamics, task_options, model_options)
     return replace(plant, in_float64=in_float64)
 
 
-def _build(name: str, dynamics: str | None, task_options: dict | None):
+def _build(name: str, dynamics: str | None, task_options: dict | None, model_options: dict | None = None):
     from transmpc_mjx.plants.base import compose
 
     ref = parse(name, dynamics)
-    if (ref.task, ref.kind) in _CUSTOM:
-        if task_options:
-            raise ValueError(f"plant {ref.task!r} takes no task options {sorted(task_options)}")
-        return _CUSTOM[(ref.task, ref.kind)]()
-    if ref.is_spec:
-        if task_options:
-            raise ValueError(f"plant {ref.task!r} is a plant spec: its task options are in the spec file, "
-                             f"not {sorted(task_options)}")
-        from transmpc_mjx.plants.spec import load_spec_plant
+    if (ref.task, ref.kind) in _CUSTOM or ref.is_spec:
+        where = "in the spec file" if ref.is_spec else "fixed by its factory"
+        for what, options in (("task", task_options), ("model", model_options)):
+            if options:
+                raise ValueError(f"plant {ref.task!r} takes no {what} options {sorted(options)} (they are {where})")
+        if ref.is_spec:
+            from transmpc_mjx.plants.spec import load_spec_plant
 
-        return load_spec_plant(example_specs().get(ref.task, Path(ref.task)))
+            return load_spec_plant(example_specs().get(ref.task, Path(ref.task)))
+        return _CUSTOM[(ref.task, ref.kind)]()
     family, factory, arguments = TASKS[ref.task]
-    try:
-        task = _load(factory)(**arguments, **(task_options or {}))
-    except TypeError as error:
-        raise ValueError(f"plant {ref.task!r} takes no task options {sorted(task_options or {})} ({error})") from None
+    task = _call(_load(factory), arguments, task_options, f"plant {ref.task!r} takes no task options")
     target = MODELS[(family, ref.kind)]
     try:
         make_model = _load(target)
     except ImportError as error:
         raise ValueError(f"plant {ref.name!r} needs {target.split(':')[0]}, which is not available ({error})") from None
-    return compose(make_model(), task)
+    return compose(_call(make_model, {}, model_options, f"the {ref.kind} model of {ref.task!r} takes no model options"),
+                   task)
+
+
+def _call(factory: Callable, arguments: dict, options: dict | None, refusal: str):
+    """``factory(**arguments, **options)``, a ValueError starting with ``refusal`` for options it does not take."""
+    try:
+        return factory(**arguments, **(options or {}))
+    except TypeError as error:
+        raise ValueError(f"{refusal} {sorted(options or {})} ({error})") from None
 
 
 def get_plant(name: str, dynamics: str | None = None, task_options: dict | None = None):

@@ -53,6 +53,10 @@ class TrainConfig:
         the vehicle ``reference_family`` (overrides of ``references.ReferenceFamily``: the mix of
         arc-length, graph and speed-mismatch references) and ``reset_spread`` (scale of the
         reset perturbation). Empty: the plant's defaults.
+      physics: options of the plant's model (``plants.resolve(..., model_options)``); for the MJX
+        vehicle ``steering_gain_range`` ([low, high]: each training episode's front wheels turn by
+        a gain drawn uniformly from it times the command, domain randomisation against steering
+        compliance; evaluation runs the nominal gain 1). Empty: the nominal model.
     """
 
     plant: str = "vehicle"
@@ -79,6 +83,7 @@ class TrainConfig:
     rollout_unroll: int = 1
     init_from: str = ""
     task: dict = field(default_factory=dict)
+    physics: dict = field(default_factory=dict)
 
     def __post_init__(self):
         problems = []
@@ -100,7 +105,8 @@ class TrainConfig:
             problems.append(f"ema_decay must be in [0, 1), got {self.ema_decay}")
         if not self.learning_rate > 0:
             problems.append("learning_rate must be positive")
-        for name, example in (("model", '{"d_embed":64,"n_layers":2}'), ("task", '{"reset_spread":1.0}')):
+        for name, example in (("model", '{"d_embed":64,"n_layers":2}'), ("task", '{"reset_spread":1.0}'),
+                              ("physics", '{"steering_gain_range":[0.6,1.0]}')):
             if not isinstance(getattr(self, name), dict):
                 problems.append(f"{name} must be a JSON object such as {name}={example} (quote it in the shell), "
                                 f"got {getattr(self, name)!r}")

@@ -127,9 +127,13 @@ class Trainer:
 
     # ----------------------------------------------------------------- environments
     def _start(self, k_ref, k_state):
-        """The plant's part of a reset: an episode's reference table and its start state."""
+        """The plant's part of a reset: an episode's reference table and its start state (with
+        the episode's physical parameters where the model randomises them)."""
         table = self.plant.sample_training_reference(k_ref, self.table_len)
-        return self.plant.embed(self.plant.sample_initial_state(k_state, table)), table
+        s = self.plant.embed(self.plant.sample_initial_state(k_state, table))
+        if self.plant.randomize is not None:
+            s = self.plant.randomize(jax.random.fold_in(k_state, 1), s)
+        return s, table
 
     def _reset(self, key, n, start=None):
         """``n`` fresh episodes; ``start`` is the batched :meth:`_start` (``init`` passes it

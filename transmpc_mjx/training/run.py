@@ -34,7 +34,7 @@ class TrainResult:
 
 def build(config: TrainConfig) -> tuple[Policy, Trainer]:
     """The policy and trainer a config describes (validates plant and policy names)."""
-    plant = resolve(config.plant, config.dynamics, config.task)
+    plant = resolve(config.plant, config.dynamics, config.task, config.physics)
     if plant.dynamics_kind not in TRAINABLE_KINDS:
         raise ValueError(f"plant {config.plant!r} on its {plant.dynamics_kind} model steps on the host and cannot be "
                          f"trained through; train on one of {', '.join(TRAINABLE_KINDS)}")
