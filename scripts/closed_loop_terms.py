@@ -53,8 +53,10 @@ def main() -> None:
         for path, by_n in by_path.items():
             for n, trajectory in sorted(by_n.items()):
                 terms, total = term_sums(trajectory), metrics[name][path][n]["J"]
-                if abs(sum(terms[t] for t in TERMS) - total) > 1e-6 * max(1.0, total):
-                    raise SystemExit(f"{name} {path} N={n}: the terms do not add up to J: the vehicle's cost changed")
+                # 1e-5: the learned controllers' actions are float32 (rounding moves the sum by ~1e-6);
+                # a term left out or reweighted moves it by orders of magnitude more
+                if abs(sum(terms[t] for t in TERMS) - total) > 1e-5 * max(1.0, total):
+                    raise SystemExit(f"{name} {path} N={n}: the terms do not add up to J ({sum(terms[t] for t in TERMS)} against {total}): the vehicle's cost changed")
                 cells = " | ".join(f"{terms[t]:.4f}" for t in TERMS)
                 print(f"| {name} | {path} | {n} | {metrics[name][path][n]['J']:.4f} | {cells} | {terms['lag']:+.4f} |")
 
