@@ -91,6 +91,21 @@ def test_task_options_shape_only_the_task():
         resolve("diffdrive", task_options={"reset_spread": 0.5})
 
 
+def test_model_options_reach_the_model_factory_or_are_refused_by_name():
+    """``model_options`` (a run's ``physics``) go to the model's factory, and only there: the MJX
+    vehicle records them, while a misspelt option, a model without options and a spec plant refuse
+    them with a message naming what they take."""
+    plant = resolve("vehicle:mjx", model_options={"steering_gain_range": [0.8, 1.0]})
+    assert plant.model.info["steering_gain_range"] == [0.8, 1.0] and plant.randomize is not None
+    with pytest.raises(ValueError, match="mjx model of 'vehicle' takes no model options \\['steering_gian'\\] "
+                                         "\\(it takes: n_substeps, xml, steering_drag, steering_gain_range"):
+        resolve("vehicle:mjx", model_options={"steering_gian": [0.8, 1.0]})
+    with pytest.raises(ValueError, match="the analytic model of 'vehicle' takes no model options .*it takes: none"):
+        resolve("vehicle", model_options={"steering_gain_range": [0.8, 1.0]})
+    with pytest.raises(ValueError, match="plant 'cartpole' takes no model options .*in the spec file"):
+        resolve("cartpole", model_options={"n_substeps": 5})
+
+
 @pytest.mark.parametrize("run, plant, n_x", [("vehicle-transmpc-small", "vehicle", 6),
                                              ("diffdrive-smooth-transmpc-default", "diffdrive-smooth", 8)])
 def test_committed_checkpoints_still_load(run, plant, n_x):

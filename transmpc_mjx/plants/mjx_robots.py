@@ -42,7 +42,8 @@ def vehicle_model(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "vehicle.xml", stee
 
     ``steering_drag`` adds the front tyre force's component along the
     chassis (-F_yf sin delta), which the law's small-steering-angle form leaves out (a study variant,
-    ``scripts/contact_gap_factors.py``; the training plant keeps the documented law). It takes F_yf
+    ``scripts/contact_gap_factors.py``, trained through with ``--set 'physics={"steering_drag":true}'``;
+    the training plant keeps the documented law). It takes F_yf
     from the explicit law, 1.2-1.5x the force MuJoCo's implicit step applies at 8-3 m/s, and has no
     friction limit: hard-steered states brake far harder than on the contact twin (docs/results.md)."""
     model = load_model(xml, timestep=vehicle.T / n_substeps, edit=_weld_steering)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import functools
 import importlib
+import inspect
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable
@@ -185,11 +186,15 @@ def _build(name: str, dynamics: str | None, task_options: dict | None, model_opt
 
 
 def _call(factory: Callable, arguments: dict, options: dict | None, refusal: str):
-    """``factory(**arguments, **options)``, a ValueError starting with ``refusal`` for options it does not take."""
+    """``factory(**arguments, **options)``; options it does not take raise a ValueError starting with
+    ``refusal`` and naming the ones it does."""
     try:
         return factory(**arguments, **(options or {}))
     except TypeError as error:
-        raise ValueError(f"{refusal} {sorted(options or {})} ({error})") from None
+        named = [p for p in inspect.signature(factory).parameters.values()
+                 if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY) and p.name not in arguments]
+        takes = ", ".join(p.name for p in named) or "none"
+        raise ValueError(f"{refusal} {sorted(options or {})} (it takes: {takes}; {error})") from None
 
 
 def get_plant(name: str, dynamics: str | None = None, task_options: dict | None = None):
