@@ -205,6 +205,31 @@ def test_the_contact_study_variants_change_what_they_say():
         assert low < wheel / turn[1] < high
 
 
+def test_the_wheel_frame_tyre_slows_the_car_in_a_turn_and_matches_the_law_straight_ahead():
+    """``tyre_frame="wheel"`` turns the front tyre's force with the wheel: driving straight it is the
+    documented law (the gear turned by 0), while in a 3 s turn at 5 m/s and 0.1 rad the law's car
+    gains ~0.15 m/s (the vy * w term without the force's -F_yf sin delta), and the wheel-frame car
+    loses ~0.04 (Ge's model: unchanged speed) and yaws within 4% of the law."""
+    from transmpc_mjx.plants import mjx_robots
+
+    law, wheel = mjx_robots.vehicle_model(), mjx_robots.vehicle_model(tyre_frame="wheel")
+    law_step, wheel_step = jax.jit(law.step), jax.jit(wheel.step)
+    s = law.embed(jnp.asarray([0.0, 0.0, 0.0, 5.0, 0.1, 0.02]))
+    straight = jnp.asarray([0.5, 0.0])
+    np.testing.assert_allclose(wheel_step(s, straight), law_step(s, straight), rtol=1e-6, atol=1e-6)
+    turn = jnp.asarray([0.0, 0.1])
+    ends = {}
+    for name, step in (("law", law_step), ("wheel", wheel_step)):
+        state = law.embed(jnp.asarray([0.0, 0.0, 0.0, 5.0, 0.0, 0.0]))
+        for _ in range(30):
+            state = step(state, turn)
+        ends[name] = np.asarray(law.observe(state))
+    assert 0.1 < ends["law"][3] - 5.0 < 0.2 and -0.08 < ends["wheel"][3] - 5.0 < -0.01
+    assert ends["wheel"][5] == pytest.approx(ends["law"][5], rel=0.04)
+    with pytest.raises(ValueError, match="tyre_frame"):
+        mjx_robots.vehicle_model(tyre_frame="wheels")
+
+
 def test_randomised_steering_is_a_gain_on_the_command_and_nominal_where_embedded():
     """With ``steering_gain_range`` the MJX vehicle carries its episode's steering gain g in s:
     one step with g is the nominal car's step under the command g * delta (the same jitted

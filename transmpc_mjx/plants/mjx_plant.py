@@ -166,7 +166,7 @@ def step_info(xml, n_substeps: int, gradient: str | None = None, unroll: int = 1
 
 
 def make_step(model: mujoco.MjModel, ctrl_law: Callable, n_substeps: int, gradient: str | None = None,
-              unroll: int = 1) -> Callable:
+              unroll: int = 1, model_law: Callable | None = None) -> Callable:
     """``step(s, u) -> s_next`` through ``n_substeps`` MJX steps.
 
     Args:
@@ -183,6 +183,9 @@ def make_step(model: mujoco.MjModel, ctrl_law: Callable, n_substeps: int, gradie
         computed in forward mode (n_s + n_u tangents through the sub-steps, no backward pass
         through MJX): its cost grows with the state size, so it suits small planar plants.
       unroll: sub-steps per iteration of the compiled loop (``lax.scan``'s unroll).
+      model_law: ``(mx, s0, u) -> mx``, the MJX model of this control step (e.g. an actuator's
+        gear turned with the steering angle), differentiable in ``s0`` and ``u``; None: the model
+        as loaded.
     Returns:
       the step on ``s = [qpos, qvel, extra]``; ``extra`` is carried through unchanged.
     """
@@ -193,9 +196,10 @@ def make_step(model: mujoco.MjModel, ctrl_law: Callable, n_substeps: int, gradie
 
     def step(s, u):
         data = data0.replace(qpos=s[:nq], qvel=s[nq:nq + nv])
+        m = mx if model_law is None else model_law(mx, s, u)
 
         def substep(data, _):
-            return mjx.step(mx, data.replace(ctrl=ctrl_law(s, data, u))), None
+            return mjx.step(m, data.replace(ctrl=ctrl_law(s, data, u))), None
 
         if gradient == "remat":
             substep = jax.checkpoint(substep)

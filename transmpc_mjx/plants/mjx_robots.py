@@ -27,8 +27,12 @@ def _weld_steering(spec) -> None:
         spec.delete(spec.joint(name))
 
 
+TYRE_FRAMES = ("chassis", "wheel")
+
+
 def vehicle_model(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "vehicle.xml", steering_drag: bool = False,
-                  steering_gain_range: tuple[float, float] | None = None, **step_options) -> Model:
+                  steering_gain_range: tuple[float, float] | None = None, tyre_frame: str = "chassis",
+                  **step_options) -> Model:
     """The vehicle of docs/problem.md on MJX: s = [qpos, qvel] of ``vehicle.xml`` with the steering welded
     (s = [px, py, phi, vx_world, vy_world, w]), x = [px, py, phi, vx, vy, w] with body-frame
     speeds, input [ax, delta].
@@ -39,6 +43,15 @@ def vehicle_model(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "vehicle.xml", stee
     the nominal car. Real steering stands short of its command (compliance, servo and tyre
     friction; MuJoCo's contact twin turns its wheels to 0.6-1.0 of it, docs/results.md), so a
     controller trained for one exact gain can overfit to it.
+
+    ``tyre_frame="wheel"`` (a study variant) turns the front tyre with the wheel: its force
+    kf * v_lat / vx acts along the steered wheel's lateral axis, with v_lat the front axle's
+    velocity along that axis (the front_slip actuator's gear turned by delta each control step;
+    front_steer is then idle). The documented law ("chassis") applies kf * alpha_f along the
+    chassis y axis: it drops the force's component -F_yf sin delta along the chassis but keeps
+    MuJoCo's rotating-frame term vy * w, which it would cancel to first order in a steady turn, so
+    the car gains speed in every turn (+0.15 m/s over 3 s at 5 m/s and 0.1 rad, where the wheel-frame
+    tyre loses 0.04, the contact twin 0.10 and Ge's model, which drops both, nothing).
 
     ``steering_drag`` adds the front tyre force's component along the
     chassis (-F_yf sin delta), which the law's small-steering-angle form leaves out (a study variant,
@@ -51,20 +64,34 @@ def vehicle_model(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "vehicle.xml", stee
     ctrl = Ctrl(model, ("drive", "front_slip", "front_steer", "rear_slip"))
     mass = float(model.body_subtreemass[model.body("chassis").id])
     gain = chassis.size  # s[gain]: the episode's steering gain, where randomised
+    if tyre_frame not in TYRE_FRAMES:
+        raise ValueError(f"tyre_frame must be one of {TYRE_FRAMES}, got {tyre_frame!r}")
+    if tyre_frame == "wheel" and steering_drag:
+        raise ValueError("steering_drag adds by hand what tyre_frame='wheel' applies through MuJoCo: choose one")
+    front_slip = model.actuator("front_slip").id
     if steering_gain_range is not None:
         low, high = (float(v) for v in steering_gain_range)
         if not 0.0 < low <= high:
             raise ValueError(f"steering_gain_range must be [low, high] with 0 < low <= high, got {steering_gain_range}")
 
+    def wheel_angle(s0, u):
+        return u[1] if steering_gain_range is None else s0[gain] * u[1]
+
     def tyre_law(s0, data, u):
         vx, vy = chassis.body_velocity(data)
         inverse_speed = 1.0 / jnp.maximum(vx, V_MIN)
-        delta = u[1] if steering_gain_range is None else s0[gain] * u[1]
+        delta = wheel_angle(s0, u)
         drive = mass * u[0]
         if steering_drag:
             front = vehicle.KF * ((vy + vehicle.LF * data.qvel[chassis.dofs[2]]) * inverse_speed - delta)
             drive = drive - front * jnp.sin(delta)
-        return ctrl(drive=drive, front_slip=inverse_speed, front_steer=-delta, rear_slip=inverse_speed)
+        steer = -delta if tyre_frame == "chassis" else jnp.zeros_like(delta)
+        return ctrl(drive=drive, front_slip=inverse_speed, front_steer=steer, rear_slip=inverse_speed)
+
+    def turn_front_tyre(mx, s0, u):
+        delta = wheel_angle(s0, u)
+        gear = mx.actuator_gear.at[front_slip, 0].set(-jnp.sin(delta)).at[front_slip, 1].set(jnp.cos(delta))
+        return mx.replace(actuator_gear=gear)
 
     def embed(x):
         s = chassis.state(*(x[i] for i in range(6)))
@@ -76,9 +103,13 @@ def vehicle_model(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "vehicle.xml", stee
     info = step_info(xml, n_substeps, **step_options)
     if steering_gain_range is not None:
         info["steering_gain_range"] = [low, high]
+    if tyre_frame != "chassis":
+        info["tyre_frame"] = tyre_frame
+    step = make_step(model, tyre_law, n_substeps, model_law=turn_front_tyre if tyre_frame == "wheel" else None,
+                     **step_options)
     return Model(
         name="vehicle", kind="mjx", dt=vehicle.T, state_names=vehicle.STATE_NAMES, input_names=vehicle.INPUT_NAMES,
-        u_low=vehicle.U_LOW, u_high=vehicle.U_HIGH, step=make_step(model, tyre_law, n_substeps, **step_options),
+        u_low=vehicle.U_LOW, u_high=vehicle.U_HIGH, step=step,
         observe=lambda s: jnp.stack(chassis.pose_velocity(s)), embed=embed, state_limits=vehicle.STATE_LIMITS,
         info=info, randomize=None if steering_gain_range is None else randomize)
 
