@@ -205,18 +205,20 @@ def test_the_contact_study_variants_change_what_they_say():
         assert low < wheel / turn[1] < high
 
 
-def test_the_wheel_frame_tyre_slows_the_car_in_a_turn_and_matches_the_law_straight_ahead():
-    """``tyre_frame="wheel"`` turns the front tyre's force with the wheel: driving straight it is the
-    documented law (the gear turned by 0), while in a 3 s turn at 5 m/s and 0.1 rad the law's car
-    gains ~0.15 m/s (the vy * w term without the force's -F_yf sin delta), and the wheel-frame car
+def test_the_wheel_frame_tyre_steers_as_the_law_to_first_order_and_slows_the_car_in_a_turn():
+    """``tyre_frame="wheel"`` turns the front tyre's force with the wheel. Over one step at 0.02 rad
+    it moves vy and the yaw rate as the documented law does to first order in delta (a wrong sign
+    of the turned gear would steer the other way); in a 3 s turn at 5 m/s and 0.1 rad the law's
+    car gains ~0.15 m/s (the vy * w term without the force's -F_yf sin delta), the wheel-frame car
     loses ~0.04 (Ge's model: unchanged speed) and yaws within 4% of the law."""
     from transmpc_mjx.plants import mjx_robots
 
     law, wheel = mjx_robots.vehicle_model(), mjx_robots.vehicle_model(tyre_frame="wheel")
     law_step, wheel_step = jax.jit(law.step), jax.jit(wheel.step)
     s = law.embed(jnp.asarray([0.0, 0.0, 0.0, 5.0, 0.1, 0.02]))
-    straight = jnp.asarray([0.5, 0.0])
-    np.testing.assert_allclose(wheel_step(s, straight), law_step(s, straight), rtol=1e-6, atol=1e-6)
+    nudge = jnp.asarray([0.0, 0.02])
+    changes = [np.asarray(law.observe(step(s, nudge)) - law.observe(s))[4:] for step in (law_step, wheel_step)]
+    np.testing.assert_allclose(changes[1], changes[0], rtol=0.03)
     turn = jnp.asarray([0.0, 0.1])
     ends = {}
     for name, step in (("law", law_step), ("wheel", wheel_step)):
@@ -230,15 +232,17 @@ def test_the_wheel_frame_tyre_slows_the_car_in_a_turn_and_matches_the_law_straig
         mjx_robots.vehicle_model(tyre_frame="wheels")
 
 
-def test_randomised_steering_is_a_gain_on_the_command_and_nominal_where_embedded():
+@pytest.mark.parametrize("variant", [{}, {"tyre_frame": "wheel"}, {"steering_drag": True}],
+                         ids=["law", "wheel-frame", "steering-drag"])
+def test_randomised_steering_is_a_gain_on_the_command_and_nominal_where_embedded(variant):
     """With ``steering_gain_range`` the MJX vehicle carries its episode's steering gain g in s:
-    one step with g is the nominal car's step under the command g * delta (the same jitted
-    program family, to float32 rounding), ``embed`` gives g = 1 (evaluation drives the nominal
-    car), and ``randomize`` draws g inside the range, differently per key."""
+    one step with g is the same variant's nominal step under the command g * delta (to float32
+    rounding: in the tyre law, the wheel-frame gear and the drag alike), ``embed`` gives g = 1
+    (evaluation drives the nominal car), and ``randomize`` draws g inside the range, differently per key."""
     from transmpc_mjx.plants import mjx_robots
 
-    nominal = mjx_robots.vehicle_model()
-    randomised = mjx_robots.vehicle_model(steering_gain_range=(0.6, 1.0))
+    nominal = mjx_robots.vehicle_model(**variant)
+    randomised = mjx_robots.vehicle_model(steering_gain_range=(0.6, 1.0), **variant)
     x0 = jnp.asarray([0.3, -0.2, 0.1, 5.0, 0.1, 0.05])
     s0 = randomised.embed(x0)
     assert s0.shape == (7,) and float(s0[6]) == 1.0

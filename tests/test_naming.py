@@ -102,6 +102,8 @@ def test_model_options_reach_the_model_factory_or_are_refused_by_name():
         resolve("vehicle:mjx", model_options={"steering_gian": [0.8, 1.0]})
     with pytest.raises(ValueError, match="the analytic model of 'vehicle' takes no model options .*it takes: none"):
         resolve("vehicle", model_options={"steering_gain_range": [0.8, 1.0]})
+    with pytest.raises(ValueError, match="steering_gain_range must be \\[low, high\\] with 0 < low <= high, got 0.8"):
+        resolve("vehicle:mjx", model_options={"steering_gain_range": 0.8})
     with pytest.raises(ValueError, match="plant 'cartpole' takes no model options .*in the spec file"):
         resolve("cartpole", model_options={"n_substeps": 5})
 

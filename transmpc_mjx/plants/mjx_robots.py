@@ -32,10 +32,11 @@ TYRE_FRAMES = ("chassis", "wheel")
 
 def vehicle_model(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "vehicle.xml", steering_drag: bool = False,
                   steering_gain_range: tuple[float, float] | None = None, tyre_frame: str = "chassis",
-                  **step_options) -> Model:
+                  gradient: str | None = None, unroll: int = 1) -> Model:
     """The vehicle of docs/problem.md on MJX: s = [qpos, qvel] of ``vehicle.xml`` with the steering welded
     (s = [px, py, phi, vx_world, vy_world, w]), x = [px, py, phi, vx, vy, w] with body-frame
-    speeds, input [ax, delta].
+    speeds, input [ax, delta]. ``gradient`` and ``unroll`` choose how the step is compiled
+    (:func:`~transmpc_mjx.plants.mjx_plant.make_step`).
 
     ``steering_gain_range`` ([low, high], 0 < low <= high) randomises the steering for training:
     the front wheels turn by g * delta, with g drawn per training episode uniformly from the range
@@ -69,10 +70,17 @@ def vehicle_model(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "vehicle.xml", stee
     if tyre_frame == "wheel" and steering_drag:
         raise ValueError("steering_drag adds by hand what tyre_frame='wheel' applies through MuJoCo: choose one")
     front_slip = model.actuator("front_slip").id
+    randomize = None
     if steering_gain_range is not None:
-        low, high = (float(v) for v in steering_gain_range)
+        try:
+            low, high = (float(v) for v in steering_gain_range)
+        except (TypeError, ValueError):
+            low = high = float("nan")
         if not 0.0 < low <= high:
-            raise ValueError(f"steering_gain_range must be [low, high] with 0 < low <= high, got {steering_gain_range}")
+            raise ValueError(f"steering_gain_range must be [low, high] with 0 < low <= high, got {steering_gain_range!r}")
+
+        def randomize(key, s):
+            return s.at[gain].set(jax.random.uniform(key, (), s.dtype, low, high))
 
     def wheel_angle(s0, u):
         return u[1] if steering_gain_range is None else s0[gain] * u[1]
@@ -97,21 +105,18 @@ def vehicle_model(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "vehicle.xml", stee
         s = chassis.state(*(x[i] for i in range(6)))
         return s if steering_gain_range is None else jnp.concatenate([s, jnp.ones(1, s.dtype)])
 
-    def randomize(key, s):
-        return s.at[gain].set(jax.random.uniform(key, (), s.dtype, low, high))
-
-    info = step_info(xml, n_substeps, **step_options)
+    info = step_info(xml, n_substeps, gradient, unroll)
     if steering_gain_range is not None:
         info["steering_gain_range"] = [low, high]
     if tyre_frame != "chassis":
         info["tyre_frame"] = tyre_frame
-    step = make_step(model, tyre_law, n_substeps, model_law=turn_front_tyre if tyre_frame == "wheel" else None,
-                     **step_options)
+    step = make_step(model, tyre_law, n_substeps, gradient, unroll,
+                     model_law=turn_front_tyre if tyre_frame == "wheel" else None)
     return Model(
         name="vehicle", kind="mjx", dt=vehicle.T, state_names=vehicle.STATE_NAMES, input_names=vehicle.INPUT_NAMES,
         u_low=vehicle.U_LOW, u_high=vehicle.U_HIGH, step=step,
         observe=lambda s: jnp.stack(chassis.pose_velocity(s)), embed=embed, state_limits=vehicle.STATE_LIMITS,
-        info=info, randomize=None if steering_gain_range is None else randomize)
+        info=info, randomize=randomize)
 
 
 def diffdrive_model(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "diffdrive.xml", **step_options) -> Model:

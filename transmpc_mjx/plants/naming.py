@@ -175,26 +175,26 @@ def _build(name: str, dynamics: str | None, task_options: dict | None, model_opt
             return load_spec_plant(example_specs().get(ref.task, Path(ref.task)))
         return _CUSTOM[(ref.task, ref.kind)]()
     family, factory, arguments = TASKS[ref.task]
-    task = _call(_load(factory), arguments, task_options, f"plant {ref.task!r} takes no task options")
+    task = _call(_load(factory), arguments, task_options, f"plant {ref.task!r}", "task")
     target = MODELS[(family, ref.kind)]
     try:
         make_model = _load(target)
     except ImportError as error:
         raise ValueError(f"plant {ref.name!r} needs {target.split(':')[0]}, which is not available ({error})") from None
-    return compose(_call(make_model, {}, model_options, f"the {ref.kind} model of {ref.task!r} takes no model options"),
+    return compose(_call(make_model, {}, model_options, f"the {ref.kind} model of {ref.task!r}", "model"),
                    task)
 
 
-def _call(factory: Callable, arguments: dict, options: dict | None, refusal: str):
-    """``factory(**arguments, **options)``; options it does not take raise a ValueError starting with
-    ``refusal`` and naming the ones it does."""
-    try:
-        return factory(**arguments, **(options or {}))
-    except TypeError as error:
-        named = [p for p in inspect.signature(factory).parameters.values()
-                 if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY) and p.name not in arguments]
-        takes = ", ".join(p.name for p in named) or "none"
-        raise ValueError(f"{refusal} {sorted(options or {})} (it takes: {takes}; {error})") from None
+def _call(factory: Callable, arguments: dict, options: dict | None, subject: str, kind: str):
+    """``factory(**arguments, **options)``. Options it has no parameter for raise a ValueError saying
+    that ``subject`` takes no such ``kind`` options and naming those it takes; values it rejects
+    raise the factory's own ValueError."""
+    parameters = inspect.signature(factory).parameters.values()
+    takes = [p.name for p in parameters if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY) and p.name not in arguments]
+    unknown = sorted(set(options or {}) - set(takes))
+    if unknown and not any(p.kind == p.VAR_KEYWORD for p in parameters):
+        raise ValueError(f"{subject} takes no {kind} options {unknown} (it takes: {', '.join(takes) or 'none'})")
+    return factory(**arguments, **(options or {}))
 
 
 def get_plant(name: str, dynamics: str | None = None, task_options: dict | None = None):

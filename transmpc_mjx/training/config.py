@@ -56,7 +56,8 @@ class TrainConfig:
       physics: options of the plant's model (``plants.resolve(..., model_options)``); for the MJX
         vehicle ``steering_gain_range`` ([low, high]: each training episode's front wheels turn by
         a gain drawn uniformly from it times the command, domain randomisation against steering
-        compliance; evaluation runs the nominal gain 1). Empty: the nominal model.
+        compliance; evaluation runs the nominal gain 1) and the study variants ``tyre_frame`` and
+        ``steering_drag`` (``plants.mjx_robots.vehicle_model``). Empty: the nominal model.
     """
 
     plant: str = "vehicle"

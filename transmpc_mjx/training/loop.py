@@ -126,20 +126,22 @@ class Trainer:
         self.run_chunk = jax.jit(self._run_chunk, donate_argnums=0)
 
     # ----------------------------------------------------------------- environments
-    def _start(self, k_ref, k_state):
+    def _start(self, k_ref, k_state, k_physics):
         """The plant's part of a reset: an episode's reference table and its start state (with
         the episode's physical parameters where the model randomises them)."""
         table = self.plant.sample_training_reference(k_ref, self.table_len)
         s = self.plant.embed(self.plant.sample_initial_state(k_state, table))
         if self.plant.randomize is not None:
-            s = self.plant.randomize(jax.random.fold_in(k_state, 1), s)
+            s = self.plant.randomize(k_physics, s)
         return s, table
 
     def _reset(self, key, n, start=None):
         """``n`` fresh episodes; ``start`` is the batched :meth:`_start` (``init`` passes it
         compiled, so that its program is the plant's alone, shared by every policy on it)."""
-        k_ref, k_state, k_h = jnp.moveaxis(jax.vmap(lambda k: jax.random.split(k, 3))(jax.random.split(key, n)), 1, 0)
-        states, tables = (start or jax.vmap(self._start))(k_ref, k_state)
+        # split in 4 (the physics key last): the first three keys are those of a split in 3, as before it existed
+        k_ref, k_state, k_h, k_physics = jnp.moveaxis(
+            jax.vmap(lambda k: jax.random.split(k, 4))(jax.random.split(key, n)), 1, 0)
+        states, tables = (start or jax.vmap(self._start))(k_ref, k_state, k_physics)
         horizons = jax.vmap(lambda k: sample_horizons(k, (), self.policy))(k_h)
         return Environments(states=states, tables=tables, t=jnp.zeros(n, jnp.int32), horizons=horizons)
 
