@@ -152,6 +152,7 @@ def test_a_misspelt_model_key_is_refused():
     (["--set", "novalue"], "KEY=VALUE"),
     (["--resume"], "holds no"),
     (["--init-from", "no/such/run"], "--init-from no/such/run: no trained policy there"),
+    (["--set", 'physics={"tyre_frame": "wheel"}'], "the analytic model of 'vehicle' takes no model options ['tyre_frame']"),
 ])
 def test_train_cli_bad_input(tmp_path, capsys, argv, message):
     assert main(argv + ["--preset", "tiny", "--out", str(tmp_path / "x"), "--no-summary"]) == 2

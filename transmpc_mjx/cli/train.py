@@ -170,7 +170,7 @@ def main(argv=None, prog: str = "transmpc-train") -> int:
         from transmpc_mjx.training import train
         from transmpc_mjx.training.horizon_set import train_horizon_set
 
-        plant = plants.resolve(config.plant, config.dynamics)
+        plant = plants.resolve(config.plant, config.dynamics, config.task, config.physics)  # bad options fail here
         policy = policies.make_policy(config.policy, plant, config.n_max, **config.model)
         if args.horizons and policy.fixed_horizon is None:
             raise ValueError(f"--horizons is for fixed-horizon policies (mlp); {config.policy!r} serves every "
