@@ -37,7 +37,9 @@ def evaluate(jaxpr, consts, *args):
             outs = evaluate(*inner, *ins)
         else:
             if any(hasattr(p, "eqns") or hasattr(getattr(p, "jaxpr", None), "eqns") for p in eqn.params.values()):
-                raise NotImplementedError(f"a {name} with a sub-program is not handled")
+                # a loop or branch would hide products this evaluator cannot round: refuse rather than under-round
+                raise ValueError(f"the policy's program holds a {name} with a sub-program; this emulation rounds "
+                                 f"only the products of {sorted(SUB_JAXPRS)} bodies")
             outs = eqn.primitive.bind(*([tf32(x) for x in ins] if name == "dot_general" else ins), **eqn.params)
             outs = outs if eqn.primitive.multiple_results else [outs]
         env.update(zip(eqn.outvars, outs))

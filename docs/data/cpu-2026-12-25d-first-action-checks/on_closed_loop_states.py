@@ -3,13 +3,14 @@ states whose reference window lies inside the recorded rows), on the analytic ve
     PYTHONPATH=. python docs/data/cpu-2026-12-25d-first-action-checks/on_closed_loop_states.py checkpoints/vehicle-transmpc-paper checkpoints/vehicle-transmpc-small   (output: on_closed_loop_states.txt)
 """
 import sys
-import jax
-import jax.numpy as jnp
+
 import numpy as np
-from transmpc_mjx.plants import resolve
-from transmpc_mjx.mpc import ipopt_for
+
 from transmpc_mjx.cli.eval import load_learned
+from transmpc_mjx.evaluation.accuracy import batch_actions
 from transmpc_mjx.evaluation.closed_loop_study import run_closed_loop
+from transmpc_mjx.mpc import ipopt_for
+from transmpc_mjx.plants import resolve
 
 learned = load_learned(sys.argv[1:])
 plant = resolve("vehicle")
@@ -20,10 +21,8 @@ for path in ("sine", "dlc", "lane-change", "arc"):
         t = traj["ipopt"][path][n]
         states, actions, reference = np.asarray(t.states)[:-1], np.asarray(t.actions), np.asarray(t.reference)
         for name, controller in learned.items():
-            ctrl = controller.at(n)
-            nm = ctrl.policy.n_max
-            inside = len(reference) - nm  # states whose window r_{k+1..k+N_max} lies inside the recorded reference
-            windows = np.stack([reference[k + 1:k + 1 + nm] for k in range(inside)])
-            first = np.asarray(jax.vmap(ctrl.policy.apply, in_axes=(None, 0, 0, None))(ctrl.params, jnp.asarray(states[:inside], jnp.float32), jnp.asarray(windows, jnp.float32), n))[:, 0]
-            err = (first - actions[:inside]) / span * 100
+            n_max = controller.at(n).policy.n_max
+            inside = len(reference) - n_max  # states whose window r_{k+1..k+N_max} lies inside the recorded reference
+            windows = np.stack([reference[k + 1:k + 1 + n_max] for k in range(inside)])
+            err = (batch_actions(controller, states[:inside], windows, n)[:, 0] - actions[:inside]) / span * 100
             print(f"{path:11s} N={n:2d} {name:24s} signed ax {err[:,0].mean():+.3f}% delta {err[:,1].mean():+.3f}% | |err| ax {np.abs(err[:,0]).mean():.3f}% delta {np.abs(err[:,1]).mean():.3f}%", flush=True)

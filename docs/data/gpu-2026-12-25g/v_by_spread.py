@@ -3,10 +3,12 @@ with a narrow and a wide reset spread: which states did the fine-tune improve, w
     PYTHONPATH=. python docs/data/gpu-2026-12-25g/v_by_spread.py RUN [RUN ...]      (output: v_by_spread.txt)
 """
 import sys
-import jax, jax.numpy as jnp, numpy as np
-from transmpc_mjx.training import load_run
-from transmpc_mjx.training.run import build
-from transmpc_mjx.training import run_folder, checkpoint
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from transmpc_mjx.training import build, checkpoint, run_folder
 
 runs = sys.argv[1:]
 base = run_folder.load_config(runs[0])
