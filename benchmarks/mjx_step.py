@@ -4,7 +4,8 @@ compiled side by side and timed in turn on the same training state.
 A variant names ``make_step``'s options: ``reverse`` (plain autodiff through the sub-step
 scan, the old default), ``remat`` (``jax.checkpoint`` on each sub-step), ``forward`` (the
 control step's VJP from its forward-mode Jacobian), each optionally ``+unrollK`` (K sub-steps
-per compiled loop iteration). The timed unit is the training iteration of ``Trainer`` (sampling
+per compiled loop iteration) and ``+inline`` / ``+library`` (MJX's small Cholesky solves written
+out or left to LAPACK / cuSOLVER, ``make_step``'s ``linalg``). The timed unit is the training iteration of ``Trainer`` (sampling
 phase and learning step, without the per-chunk evaluation), ``--chunk`` of them per device call;
 chunks of the variants alternate, so load on a shared machine hits them alike. Printed last: a
 table of iterations/s, differentiated physics sub-steps/s (batch x N_max x sub-steps per
@@ -27,15 +28,24 @@ import jax
 import numpy as np
 from train_throughput import exclusive, top_ops
 
-from transmpc_mjx.plants.mjx_plant import GRADIENTS
+from transmpc_mjx.plants.mjx_plant import GRADIENTS, LINALG
 
 
 def step_options(variant: str) -> dict:
-    """``make_step`` options of a variant name such as ``forward+unroll10``."""
-    gradient, _, unroll = variant.partition("+unroll")
-    if gradient not in GRADIENTS or (unroll and not unroll.isdigit()):
-        raise ValueError(f"variant {variant!r}: expected one of {GRADIENTS}, optionally +unroll<K>")
-    return {"gradient": gradient, "unroll": int(unroll or 1)}
+    """``make_step`` options of a variant name such as ``forward+unroll10`` or ``remat+library``."""
+    gradient, *modifiers = variant.split("+")
+    options = {"gradient": gradient, "unroll": 1}
+    for modifier in modifiers:
+        if modifier in LINALG:
+            options["linalg"] = modifier
+        elif modifier.startswith("unroll") and modifier[6:].isdigit():
+            options["unroll"] = int(modifier[6:])
+        else:
+            gradient = None
+    if gradient not in GRADIENTS:
+        raise ValueError(f"variant {variant!r}: expected one of {GRADIENTS}, optionally +unroll<K> and "
+                         f"+{' or +'.join(LINALG)}")
+    return options
 
 
 def make_plant(config, variant: str):
@@ -132,7 +142,7 @@ def profile_all(rows: list[dict], directory: str, lock_file: str | None) -> None
             out = jax.block_until_ready(row["compiled"](*row["args"]))
         row["args"], _ = row["advance"](row["args"], out)
         row["top_ops_source"], ops = top_ops(trace_dir, None, by_kind=True)
-        row["op_events"], row["top_ops"] = sum(op["count"] for op in ops), ops[:8]
+        row["op_events"], row["top_ops"] = sum(op["count"] for op in ops), ops[:20]
         print(f"{row['variant']}: {row['op_events']} ops in one call ({row['top_ops_source']}); most time:")
         c.print_table(row["top_ops"], ["op", "ms", "share", "count"])
 
@@ -161,7 +171,8 @@ def main() -> None:
     p.add_argument("--plant", default="vehicle", choices=("vehicle", "diffdrive", "diffdrive-smooth"))
     p.add_argument("--policy", default="transmpc")
     p.add_argument("--variants", nargs="+", default=["reverse", "remat", "forward"],
-                   help="gradient[+unrollK] with gradient one of reverse, remat, forward; the first is the baseline")
+                   help="gradient[+unrollK][+inline|+library] with gradient one of reverse, remat, forward; the first is "
+                        "the baseline")
     p.add_argument("--physics", action="store_true",
                    help="time the physics alone: the rollout cost's gradient for the preset's batch, no policy")
     p.add_argument("--chunk", type=int, default=10, help="training iterations per device call")

@@ -13,6 +13,8 @@
 #                   forward), compiled side by side and timed in turn, with a profile of one call each;
 #                   about 120 s, mostly compile
 #   mjx_step_unroll forward mode with and without the sub-step loop unrolled (10 per iteration)
+#   mjx_step_linalg MJX's small Cholesky solves inline or through cuSOLVER / cuBLAS, forward and remat,
+#                   profiled; mjx_step_linalg_robot: forward, the differential-drive robot
 #   mjx_step_wide   the same at batch 8192 (does the step fill the card at 2048?)
 #   mjx_step_cmdbuf the remat step with XLA command buffers around while loops too (CUDA graphs)
 #   mjx_physics mjx_physics_wide   the physics gradient alone (no policy) at batch 2048 and 8192
@@ -110,6 +112,11 @@ bench mjx_step 120 named python3 benchmarks/mjx_step.py $Q --preset $PRESET --va
 # the sub-step loop unrolled (10 sub-steps per compiled iteration): fewer loop trips, fusion across sub-steps
 bench mjx_step_unroll 150 named python3 benchmarks/mjx_step.py $Q --preset $PRESET --variants forward forward+unroll10 \
   $MJX_STEP --out "$OUT/mjx_step_unroll.json" $LOCK
+# MJX's small Cholesky solves written out (make_step's linalg="inline") against cuSOLVER / cuBLAS calls
+bench mjx_step_linalg 150 named python3 benchmarks/mjx_step.py $Q --preset $PRESET --variants forward+library \
+  forward+inline remat+library remat+inline $MJX_STEP --profile /tmp/profile_mjx_linalg --out "$OUT/mjx_step_linalg.json" $LOCK
+bench mjx_step_linalg_robot 150 named python3 benchmarks/mjx_step.py $Q --preset $PRESET --plant diffdrive-smooth \
+  --variants forward+library forward+inline $MJX_STEP --out "$OUT/mjx_step_linalg_robot.json" $LOCK
 bench mjx_step_wide 120 named python3 benchmarks/mjx_step.py $Q --preset $PRESET --variants remat forward \
   $MJX_STEP --set batch_size=8192 --out "$OUT/mjx_step_wide.json" $LOCK
 # the remat step with XLA's command buffers (CUDA graphs) also around while loops: the sub-step scan

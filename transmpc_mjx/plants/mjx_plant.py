@@ -44,6 +44,7 @@ import numpy as np
 
 from transmpc_mjx.mjcf_files import MJCF_DIR  # noqa: F401 (the robots' folder, read from here)
 from transmpc_mjx.plants.mjx_import import mjx
+from transmpc_mjx.plants.small_linalg import inline_small_linalg
 
 SOLVER_OPTIONS = ("iterations", "ls_iterations", "integrator", "solver")
 
@@ -158,15 +159,27 @@ def resolve_gradient(gradient: str | None = None) -> str:
     return gradient
 
 
-def step_info(xml, n_substeps: int, gradient: str | None = None, unroll: int = 1) -> dict:
+def step_info(xml, n_substeps: int, gradient: str | None = None, unroll: int = 1, linalg: str | None = None) -> dict:
     """An MJX model's ``info`` for a step built by ``make_step(..., n_substeps, gradient, unroll)``:
     its MJCF file, sub-steps, differentiation mode and loop unrolling (each run folder's
     ``environment.jsonl`` records the last two: they change a result at the level of rounding)."""
-    return {"xml": str(xml), "substeps": n_substeps, "gradient": resolve_gradient(gradient), "unroll": unroll}
+    return {"xml": str(xml), "substeps": n_substeps, "gradient": resolve_gradient(gradient), "unroll": unroll,
+            "linalg": resolve_linalg(linalg)}
+
+
+LINALG = ("inline", "library")
+
+
+def resolve_linalg(linalg: str | None = None) -> str:
+    """How ``make_step(linalg=linalg)`` solves MJX's small linear systems (None: ``"library"``)."""
+    linalg = "library" if linalg is None else linalg
+    if linalg not in LINALG:
+        raise ValueError(f"linalg {linalg!r} is not one of {LINALG}")
+    return linalg
 
 
 def make_step(model: mujoco.MjModel, ctrl_law: Callable, n_substeps: int, gradient: str | None = None,
-              unroll: int = 1, model_law: Callable | None = None) -> Callable:
+              unroll: int = 1, model_law: Callable | None = None, linalg: str | None = None) -> Callable:
     """``step(s, u) -> s_next`` through ``n_substeps`` MJX steps.
 
     Args:
@@ -190,6 +203,7 @@ def make_step(model: mujoco.MjModel, ctrl_law: Callable, n_substeps: int, gradie
       the step on ``s = [qpos, qvel, extra]``; ``extra`` is carried through unchanged.
     """
     gradient = resolve_gradient(gradient)
+    linalg = resolve_linalg(linalg)
     mx = mjx.put_model(model)
     data0 = mjx.make_data(mx)
     nq, nv = model.nq, model.nv
@@ -198,8 +212,12 @@ def make_step(model: mujoco.MjModel, ctrl_law: Callable, n_substeps: int, gradie
         data = data0.replace(qpos=s[:nq], qvel=s[nq:nq + nv])
         m = mx if model_law is None else model_law(mx, s, u)
 
+        advance = lambda data: mjx.step(m, data)
+        if linalg == "inline":
+            advance = inline_small_linalg(advance)
+
         def substep(data, _):
-            return mjx.step(m, data.replace(ctrl=ctrl_law(s, data, u))), None
+            return advance(data.replace(ctrl=ctrl_law(s, data, u))), None
 
         if gradient == "remat":
             substep = jax.checkpoint(substep)

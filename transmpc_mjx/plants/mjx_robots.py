@@ -32,7 +32,7 @@ TYRE_FRAMES = ("chassis", "wheel")
 
 def vehicle_model(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "vehicle.xml", steering_drag: bool = False,
                   steering_gain_range: tuple[float, float] | None = None, tyre_frame: str = "chassis",
-                  gradient: str | None = None, unroll: int = 1) -> Model:
+                  gradient: str | None = None, unroll: int = 1, linalg: str | None = None) -> Model:
     """The vehicle of docs/problem.md on MJX: s = [qpos, qvel] of ``vehicle.xml`` with the steering welded
     (s = [px, py, phi, vx_world, vy_world, w]), x = [px, py, phi, vx, vy, w] with body-frame
     speeds, input [ax, delta]. ``gradient`` and ``unroll`` choose how the step is compiled
@@ -105,13 +105,13 @@ def vehicle_model(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "vehicle.xml", stee
         s = chassis.state(*(x[i] for i in range(6)))
         return s if steering_gain_range is None else jnp.concatenate([s, jnp.ones(1, s.dtype)])
 
-    info = step_info(xml, n_substeps, gradient, unroll)
+    info = step_info(xml, n_substeps, gradient, unroll, linalg)
     if steering_gain_range is not None:
         info["steering_gain_range"] = [low, high]
     if tyre_frame != "chassis":
         info["tyre_frame"] = tyre_frame
     step = make_step(model, tyre_law, n_substeps, gradient, unroll,
-                     model_law=turn_front_tyre if tyre_frame == "wheel" else None)
+                     model_law=turn_front_tyre if tyre_frame == "wheel" else None, linalg=linalg)
     return Model(
         name="vehicle", kind="mjx", dt=vehicle.T, state_names=vehicle.STATE_NAMES, input_names=vehicle.INPUT_NAMES,
         u_low=vehicle.U_LOW, u_high=vehicle.U_HIGH, step=step,
