@@ -1,0 +1,87 @@
+"""MJX's small linear solves written out (``make_step(linalg="inline")``): the same numbers as the
+library's, through every transformation training and planners apply, with no library call left."""
+from __future__ import annotations
+
+import itertools
+
+import jax
+import jax.numpy as jnp
+import jax.scipy.linalg as jsl
+import numpy as np
+import pytest
+
+from transmpc_mjx.plants import mjx_robots
+from transmpc_mjx.plants.small_linalg import cholesky, inline_small_linalg, library_linalg_calls, triangular_solve
+
+
+@pytest.mark.parametrize("n", [1, 3, 5])
+def test_substitutes_match_the_library_for_every_flag(n):
+    """Cholesky and all 16 flag combinations of the triangular solve, batched (float64, 1e-12)."""
+    rng = np.random.default_rng(n)
+    with jax.enable_x64(True):
+        x = rng.normal(size=(4, n, n))
+        spd = jnp.asarray(x @ x.transpose(0, 2, 1) + n * np.eye(n))
+        np.testing.assert_allclose(cholesky(spd), jnp.linalg.cholesky(spd), rtol=1e-12, atol=1e-12)
+        lower_factor = np.tril(rng.normal(size=(4, n, n))) + 3 * np.eye(n)
+        for left_side, lower, transpose_a, unit_diagonal in itertools.product([True, False], repeat=4):
+            a = jnp.asarray(lower_factor if lower else lower_factor.transpose(0, 2, 1))
+            b = jnp.asarray(rng.normal(size=(4, n, 2) if left_side else (4, 2, n)))
+            flags = dict(left_side=left_side, lower=lower, transpose_a=transpose_a, conjugate_a=False,
+                         unit_diagonal=unit_diagonal)
+            np.testing.assert_allclose(triangular_solve(a, b, **flags),
+                                       jax.lax.linalg.triangular_solve(a, b, **flags), rtol=1e-12, atol=1e-12,
+                                       err_msg=str(flags))
+
+
+def test_a_matrix_that_is_not_positive_definite_gives_nan():
+    assert np.isnan(cholesky(jnp.array([[1.0, 2.0], [2.0, 1.0]]))).any()
+
+
+def test_inline_function_is_the_same_under_grad_vmap_and_closure():
+    """A solve inside a nested ``jit``, with a closed-over value that an outer ``grad`` traces:
+    value and gradient as the library's, and nothing left to the library; large matrices are
+    left to it."""
+    def solve(shift, a, b):
+        @jax.jit
+        def inner(b):
+            return jsl.cho_solve(jsl.cho_factor(a + shift * jnp.eye(a.shape[-1])), b)
+        return jnp.sum(inner(b) ** 2)
+
+    rng = np.random.default_rng(0)
+    with jax.enable_x64(True):
+        x = rng.normal(size=(6, 4, 4))
+        a, b = jnp.asarray(x @ x.transpose(0, 2, 1) + np.eye(4)), jnp.asarray(rng.normal(size=(6, 4)))
+
+        def loss(shift, written_out):
+            wrap = inline_small_linalg if written_out else (lambda f: f)
+            return jnp.sum(jax.vmap(lambda a, b: wrap(lambda b: solve(shift, a, b))(b))(a, b))
+
+        for order in (jax.grad, lambda f: jax.jacfwd(f)):
+            np.testing.assert_allclose(order(lambda s: loss(s, True))(0.3), order(lambda s: loss(s, False))(0.3),
+                                       rtol=1e-12)
+        assert library_linalg_calls(inline_small_linalg(lambda b: solve(0.3, a[0], b)), b[0]) == 0
+        assert library_linalg_calls(lambda b: solve(0.3, a[0], b), b[0]) == 3  # a factorisation, two solves
+        assert library_linalg_calls(inline_small_linalg(lambda b: solve(0.3, a[0], b), max_size=3), b[0]) == 3
+
+
+def test_the_vehicle_step_is_the_same_with_its_solves_written_out():
+    """One MJX vehicle control step (float64): next state and Jacobian equal the library's to
+    1e-10, in reverse mode through the default CPU mode and in forward mode through the GPU's;
+    no library solve is left in the inline step. The mode is recorded with the model."""
+    with jax.enable_x64(True):
+        steps = {(gradient, linalg): mjx_robots.vehicle_model(gradient=gradient, linalg=linalg)
+                 for gradient in ("remat", "forward") for linalg in ("library", "inline")}
+        model = steps["remat", "library"]
+        s0, u0 = model.embed(jnp.asarray([0.3, -0.2, 0.1, 4.0, 0.2, 0.1])), jnp.asarray([0.4, 0.05])
+        assert library_linalg_calls(model.step, s0, u0) > 0
+        assert library_linalg_calls(steps["forward", "inline"].step, s0, u0) == 0
+        assert {key: m.info["linalg"] for key, m in steps.items()} == {key: key[1] for key in steps}
+        want = jax.jit(jax.jacrev(model.step, argnums=(0, 1)))(s0, u0)
+        for key, jacobian in [(("remat", "inline"), jax.jacrev), (("forward", "inline"), jax.jacfwd)]:
+            step = steps[key].step
+            np.testing.assert_allclose(step(s0, u0), model.step(s0, u0), rtol=1e-10, atol=1e-10)
+            got = jax.jit(jacobian(step, argnums=(0, 1)))(s0, u0)
+            for g, w in zip(got, want):
+                np.testing.assert_allclose(g, w, rtol=1e-10, atol=1e-10 * np.abs(w).max(), err_msg=str(key))
+    with pytest.raises(ValueError, match="linalg"):
+        mjx_robots.vehicle_model(linalg="cusolver")
