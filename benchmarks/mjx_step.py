@@ -4,8 +4,8 @@ compiled side by side and timed in turn on the same training state.
 A variant names ``make_step``'s options: ``reverse`` (plain autodiff through the sub-step
 scan, the old default), ``remat`` (``jax.checkpoint`` on each sub-step), ``forward`` (the
 control step's VJP from its forward-mode Jacobian), each optionally ``+unrollK`` (K sub-steps
-per compiled loop iteration) and ``+inline`` / ``+library`` (MJX's small Cholesky solves written
-out or left to LAPACK / cuSOLVER, ``make_step``'s ``linalg``). The timed unit is the training iteration of ``Trainer`` (sampling
+per compiled loop iteration) and ``+library`` / ``+solves`` / ``+all`` (which of MJX's small
+linear-algebra calls are written out as elementwise code, ``make_step``'s ``linalg``). The timed unit is the training iteration of ``Trainer`` (sampling
 phase and learning step, without the per-chunk evaluation), ``--chunk`` of them per device call;
 chunks of the variants alternate, so load on a shared machine hits them alike. Printed last: a
 table of iterations/s, differentiated physics sub-steps/s (batch x N_max x sub-steps per
@@ -32,7 +32,7 @@ from transmpc_mjx.plants.mjx_plant import GRADIENTS, LINALG
 
 
 def step_options(variant: str) -> dict:
-    """``make_step`` options of a variant name such as ``forward+unroll10`` or ``remat+library``."""
+    """``make_step`` options of a variant name such as ``forward+unroll10`` or ``remat+all``."""
     gradient, *modifiers = variant.split("+")
     options = {"gradient": gradient, "unroll": 1}
     for modifier in modifiers:
@@ -171,7 +171,7 @@ def main() -> None:
     p.add_argument("--plant", default="vehicle", choices=("vehicle", "diffdrive", "diffdrive-smooth"))
     p.add_argument("--policy", default="transmpc")
     p.add_argument("--variants", nargs="+", default=["reverse", "remat", "forward"],
-                   help="gradient[+unrollK][+inline|+library] with gradient one of reverse, remat, forward; the first is "
+                   help="gradient[+unrollK][+library|+solves|+all] with gradient one of reverse, remat, forward; the first is "
                         "the baseline")
     p.add_argument("--physics", action="store_true",
                    help="time the physics alone: the rollout cost's gradient for the preset's batch, no policy")

@@ -13,10 +13,11 @@
 #                   forward), compiled side by side and timed in turn, with a profile of one call each;
 #                   about 120 s, mostly compile
 #   mjx_step_unroll forward mode with and without the sub-step loop unrolled (10 per iteration)
-#   mjx_step_linalg MJX's small Cholesky solves inline or through cuSOLVER / cuBLAS, forward and remat,
-#                   profiled; mjx_step_linalg_robot: forward, the differential-drive robot
+#   mjx_step_linalg MJX's small Cholesky solves (+solves) and products (+all) written out or through
+#                   cuSOLVER / cuBLAS (+library), profiled; mjx_step_linalg_robot: the same, the robot
 #   mjx_step_wide   the same at batch 8192 (does the step fill the card at 2048?)
 #   mjx_step_cmdbuf the remat step with XLA command buffers around while loops too (CUDA graphs)
+#   mjx_step_cmdbuf_all  forward mode, linalg="all", with command buffers around while loops too
 #   mjx_physics mjx_physics_wide   the physics gradient alone (no policy) at batch 2048 and 8192
 # The mjx_* benchmarks need no checkpoint; with PARALLEL=1 they compile side by side and time in turn.
 # Benchmarks run in that order. The first four always run (about 250 s on an H100 with the wheel
@@ -112,17 +113,20 @@ bench mjx_step 120 named python3 benchmarks/mjx_step.py $Q --preset $PRESET --va
 # the sub-step loop unrolled (10 sub-steps per compiled iteration): fewer loop trips, fusion across sub-steps
 bench mjx_step_unroll 150 named python3 benchmarks/mjx_step.py $Q --preset $PRESET --variants forward forward+unroll10 \
   $MJX_STEP --out "$OUT/mjx_step_unroll.json" $LOCK
-# MJX's small Cholesky solves written out (make_step's linalg="inline") against cuSOLVER / cuBLAS calls
+# MJX's small Cholesky solves (and products) written out (make_step's linalg) against cuSOLVER / cuBLAS calls
 bench mjx_step_linalg 150 named python3 benchmarks/mjx_step.py $Q --preset $PRESET --variants forward+library \
-  forward+inline remat+library remat+inline $MJX_STEP --profile /tmp/profile_mjx_linalg --out "$OUT/mjx_step_linalg.json" $LOCK
+  forward+solves forward+all remat+all $MJX_STEP --profile /tmp/profile_mjx_linalg --out "$OUT/mjx_step_linalg.json" $LOCK
 bench mjx_step_linalg_robot 150 named python3 benchmarks/mjx_step.py $Q --preset $PRESET --plant diffdrive-smooth \
-  --variants forward+library forward+inline $MJX_STEP --out "$OUT/mjx_step_linalg_robot.json" $LOCK
+  --variants forward+library forward+solves forward+all $MJX_STEP --out "$OUT/mjx_step_linalg_robot.json" $LOCK
 bench mjx_step_wide 120 named python3 benchmarks/mjx_step.py $Q --preset $PRESET --variants remat forward \
   $MJX_STEP --set batch_size=8192 --out "$OUT/mjx_step_wide.json" $LOCK
 # the remat step with XLA's command buffers (CUDA graphs) also around while loops: the sub-step scan
 # launches many small kernels per iteration, which a graph replays without a launch each
 bench mjx_step_cmdbuf 120 named env XLA_FLAGS="--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,CONDITIONAL,WHILE" \
   python3 benchmarks/mjx_step.py $Q --preset $PRESET --variants remat $MJX_STEP --out "$OUT/mjx_step_cmdbuf.json" $LOCK
+# the same with every sub-step kernel an XLA fusion (linalg="all": no library call left in the loops)
+bench mjx_step_cmdbuf_all 120 named env XLA_FLAGS="--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,CONDITIONAL,WHILE" \
+  python3 benchmarks/mjx_step.py $Q --preset $PRESET --variants forward+all $MJX_STEP --out "$OUT/mjx_step_cmdbuf_all.json" $LOCK
 bench mjx_physics 60 named python3 benchmarks/mjx_step.py $Q --preset $PRESET --variants remat forward --physics \
   $MJX_STEP --out "$OUT/mjx_physics.json" $LOCK
 bench mjx_physics_wide 60 named python3 benchmarks/mjx_step.py $Q --preset $PRESET --variants remat forward --physics \

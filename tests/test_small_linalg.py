@@ -1,5 +1,6 @@
-"""MJX's small linear solves written out (``make_step(linalg="inline")``): the same numbers as the
-library's, through every transformation training and planners apply, with no library call left."""
+"""MJX's small linear algebra written out (``make_step(linalg="solves" | "all")``): the same numbers
+as the library's, through every transformation training and planners apply, with no library call
+left."""
 from __future__ import annotations
 
 import itertools
@@ -11,7 +12,8 @@ import numpy as np
 import pytest
 
 from transmpc_mjx.plants import mjx_robots
-from transmpc_mjx.plants.small_linalg import cholesky, inline_small_linalg, library_linalg_calls, triangular_solve
+from transmpc_mjx.plants.small_linalg import (cholesky, dot_general, inline_small_linalg, library_linalg_calls,
+                                              triangular_solve)
 
 
 @pytest.mark.parametrize("n", [1, 3, 5])
@@ -31,6 +33,24 @@ def test_substitutes_match_the_library_for_every_flag(n):
             np.testing.assert_allclose(triangular_solve(a, b, **flags),
                                        jax.lax.linalg.triangular_solve(a, b, **flags), rtol=1e-12, atol=1e-12,
                                        err_msg=str(flags))
+
+
+@pytest.mark.parametrize("lhs_shape, rhs_shape, dimension_numbers", [
+    ((3,), (3,), (((0,), (0,)), ((), ()))),  # a dot of 3-vectors
+    ((2, 3, 3), (2, 3), (((2,), (1,)), ((0,), (0,)))),  # batched frames times vectors, as MJX's
+    ((5, 6), (6, 5), (((1,), (0,)), ((), ()))),
+    ((4, 2, 3), (3, 2, 4), (((1, 2), (1, 0)), ((0,), (2,)))),  # two contracted axes, batch not leading
+    ((0, 5), (5,), (((1,), (0,)), ((), ()))),
+    ((5, 0), (0,), (((1,), (0,)), ((), ()))),  # nothing contracted: zeros
+])
+def test_written_out_products_match_dot_general(lhs_shape, rhs_shape, dimension_numbers):
+    rng = np.random.default_rng(0)
+    with jax.enable_x64(True):
+        lhs, rhs = jnp.asarray(rng.normal(size=lhs_shape)), jnp.asarray(rng.normal(size=rhs_shape))
+        want = jax.lax.dot_general(lhs, rhs, dimension_numbers)
+        got = dot_general(lhs, rhs, dimension_numbers=dimension_numbers)
+        assert got.shape == want.shape and got.dtype == want.dtype
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
 
 
 def test_a_matrix_that_is_not_positive_definite_gives_nan():
@@ -70,14 +90,16 @@ def test_the_vehicle_step_is_the_same_with_its_solves_written_out():
     no library solve is left in the inline step. The mode is recorded with the model."""
     with jax.enable_x64(True):
         steps = {(gradient, linalg): mjx_robots.vehicle_model(gradient=gradient, linalg=linalg)
-                 for gradient in ("remat", "forward") for linalg in ("library", "inline")}
+                 for gradient, linalg in [("remat", "library"), ("remat", "solves"), ("forward", "all")]}
         model = steps["remat", "library"]
         s0, u0 = model.embed(jnp.asarray([0.3, -0.2, 0.1, 4.0, 0.2, 0.1])), jnp.asarray([0.4, 0.05])
         assert library_linalg_calls(model.step, s0, u0) > 0
-        assert library_linalg_calls(steps["forward", "inline"].step, s0, u0) == 0
+        assert library_linalg_calls(steps["remat", "solves"].step, s0, u0) == 0
+        assert library_linalg_calls(steps["remat", "solves"].step, s0, u0, products=True) > 0
+        assert library_linalg_calls(steps["forward", "all"].step, s0, u0, products=True) == 0
         assert {key: m.info["linalg"] for key, m in steps.items()} == {key: key[1] for key in steps}
         want = jax.jit(jax.jacrev(model.step, argnums=(0, 1)))(s0, u0)
-        for key, jacobian in [(("remat", "inline"), jax.jacrev), (("forward", "inline"), jax.jacfwd)]:
+        for key, jacobian in [(("remat", "solves"), jax.jacrev), (("forward", "all"), jax.jacfwd)]:
             step = steps[key].step
             np.testing.assert_allclose(step(s0, u0), model.step(s0, u0), rtol=1e-10, atol=1e-10)
             got = jax.jit(jacobian(step, argnums=(0, 1)))(s0, u0)

@@ -167,12 +167,14 @@ def step_info(xml, n_substeps: int, gradient: str | None = None, unroll: int = 1
             "linalg": resolve_linalg(linalg)}
 
 
-LINALG = ("inline", "library")
+LINALG = ("all", "solves", "library")
 
 
 def resolve_linalg(linalg: str | None = None) -> str:
-    """How ``make_step(linalg=linalg)`` solves MJX's small linear systems (None: ``"library"``)."""
-    linalg = "library" if linalg is None else linalg
+    """Which of MJX's small linear-algebra calls ``make_step(linalg=linalg)`` writes out (None:
+    ``"solves"``; docs/benchmarks.md: 1.43x the library's forward-mode paper iteration on an H200
+    for the vehicle, 1.49x for the robot; 1.00x on the CPU)."""
+    linalg = "solves" if linalg is None else linalg
     if linalg not in LINALG:
         raise ValueError(f"linalg {linalg!r} is not one of {LINALG}")
     return linalg
@@ -199,6 +201,11 @@ def make_step(model: mujoco.MjModel, ctrl_law: Callable, n_substeps: int, gradie
       model_law: ``(mx, s0, u) -> mx``, the MJX model of this control step (e.g. an actuator's
         gear turned with the steering angle), differentiable in ``s0`` and ``u``; None: the model
         as loaded.
+      linalg: ``"solves"`` evaluates MJX's step with its Cholesky factorisations and triangular
+        solves of small matrices written out (:mod:`~transmpc_mjx.plants.small_linalg`): on a GPU
+        each library call is several kernels for a 3 x 3 system; ``"all"`` writes out its small
+        ``dot_general`` contractions too; ``"library"`` leaves everything to XLA and LAPACK /
+        cuSOLVER. Same values up to float rounding. None: :func:`resolve_linalg`.
     Returns:
       the step on ``s = [qpos, qvel, extra]``; ``extra`` is carried through unchanged.
     """
@@ -213,8 +220,8 @@ def make_step(model: mujoco.MjModel, ctrl_law: Callable, n_substeps: int, gradie
         m = mx if model_law is None else model_law(mx, s, u)
 
         advance = lambda data: mjx.step(m, data)
-        if linalg == "inline":
-            advance = inline_small_linalg(advance)
+        if linalg != "library":
+            advance = inline_small_linalg(advance, products=linalg == "all")
 
         def substep(data, _):
             return advance(data.replace(ctrl=ctrl_law(s, data, u))), None

@@ -3,7 +3,7 @@
 Each model steps its MJCF file with the force law documented in
 :mod:`transmpc_mjx.plants.mjx_plant` and observes the same policy state as the analytic model, so
 the analytic model's tasks run on it unchanged (``plants.compose``). ``step_options``
-(``gradient``, ``unroll``) choose how :func:`~transmpc_mjx.plants.mjx_plant.make_step` is
+(``gradient``, ``unroll``, ``linalg``) choose how :func:`~transmpc_mjx.plants.mjx_plant.make_step` is
 compiled and differentiated; they change the speed, not the values.
 """
 from __future__ import annotations
@@ -35,7 +35,7 @@ def vehicle_model(n_substeps: int = SUBSTEPS, xml=MJCF_DIR / "vehicle.xml", stee
                   gradient: str | None = None, unroll: int = 1, linalg: str | None = None) -> Model:
     """The vehicle of docs/problem.md on MJX: s = [qpos, qvel] of ``vehicle.xml`` with the steering welded
     (s = [px, py, phi, vx_world, vy_world, w]), x = [px, py, phi, vx, vy, w] with body-frame
-    speeds, input [ax, delta]. ``gradient`` and ``unroll`` choose how the step is compiled
+    speeds, input [ax, delta]. ``gradient``, ``unroll`` and ``linalg`` choose how the step is compiled
     (:func:`~transmpc_mjx.plants.mjx_plant.make_step`).
 
     ``steering_gain_range`` ([low, high], 0 < low <= high) randomises the steering for training:

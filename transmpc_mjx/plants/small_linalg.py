@@ -1,31 +1,37 @@
-"""Cholesky factorisations and triangular solves of tiny matrices, written out as elementwise code.
+"""Small linear algebra written out as elementwise code, for MJX's steps of small robots.
 
 MJX's implicitfast integrator factorises M - h D and solves with it at every physics sub-step
-(``jax.scipy.linalg.cho_factor`` / ``cho_solve``). XLA hands each of these to a vendor library:
-LAPACK on the CPU; cuSOLVER and cuBLAS on a GPU, where each batched solve is several kernels (a
-pointer array, the solve, copies and transposes for its layout), and forward mode adds more, one
-per solve for the tangents. For the 3 x 3 mass matrix of a planar chassis those launches cost far
-more than the arithmetic. :func:`inline_small_linalg` evaluates a function with the two
-primitives, wherever they act on matrices of at most ``max_size`` rows, replaced by
-unrolled substitution code, which XLA fuses with the code around it and which differentiates and
-vectorises like any other elementwise code. Values agree with the library's to float rounding.
+(``jax.scipy.linalg.cho_factor`` / ``cho_solve``), and its vector math contracts 3-vectors and
+3 x 3 frames with ``dot_general``. XLA hands the solves to a vendor library: LAPACK on the CPU;
+cuSOLVER and cuBLAS on a GPU, where each batched solve is several kernels (a pointer array, the
+solve, copies and transposes for its layout), and forward mode adds one per solve for the
+tangents. A GPU dot is a kernel of its own too, with transposes to bring vmapped operands into
+its layout, and it splits the elementwise code around it into more kernels. For a planar
+chassis these launches cost far more than the arithmetic. :func:`inline_small_linalg` evaluates
+a function with those primitives, where they act on small matrices, replaced by unrolled
+elementwise code, which XLA fuses with the code around it and which differentiates and
+vectorises like any other. Values agree with the library's to float rounding (the products are
+summed in the operands' precision, never in TensorFloat-32).
 """
 from __future__ import annotations
 
 import functools
+import math
 from typing import Callable
 
 import jax
 import jax.extend.core as jcore
 import jax.numpy as jnp
+from jax.extend import source_info_util
 from jax.extend.core import primitives
 
 MAX_SIZE = 8
 
 
-def inline_small_linalg(fn: Callable, max_size: int = MAX_SIZE) -> Callable:
+def inline_small_linalg(fn: Callable, max_size: int = MAX_SIZE, products: bool = True) -> Callable:
     """``fn`` with its Cholesky factorisations and triangular solves of matrices of at most
-    ``max_size`` rows written out in elementwise operations.
+    ``max_size`` rows, and (``products``) its ``dot_general`` contractions over at most
+    ``max_size`` elements, written out in elementwise operations.
 
     ``fn`` is traced to a jaxpr at each call and re-evaluated equation by equation, with nested
     ``jit`` calls inlined; every other primitive is bound as traced, so closed-over values and
@@ -37,13 +43,14 @@ def inline_small_linalg(fn: Callable, max_size: int = MAX_SIZE) -> Callable:
     @functools.wraps(fn)
     def wrapped(*args):
         closed, out_shape = jax.make_jaxpr(fn, return_shape=True)(*args)
-        outs = _evaluate(closed.jaxpr, closed.consts, jax.tree.leaves(args), max_size)
+        substitutes = {**_SOLVES, **(_PRODUCTS if products else {})}
+        outs = _evaluate(closed.jaxpr, closed.consts, jax.tree.leaves(args), max_size, substitutes)
         return jax.tree.unflatten(jax.tree.structure(out_shape), outs)
 
     return wrapped
 
 
-def _evaluate(jaxpr, consts, args, max_size: int) -> list:
+def _evaluate(jaxpr, consts, args, max_size: int, substitutes: dict) -> list:
     env = {}
 
     def read(var):
@@ -53,22 +60,33 @@ def _evaluate(jaxpr, consts, args, max_size: int) -> list:
     env.update(zip(jaxpr.invars, args))
     for eqn in jaxpr.eqns:
         inputs = [read(var) for var in eqn.invars]
-        if eqn.primitive is primitives.jit_p:
-            inner = eqn.params["jaxpr"]
-            outputs = _evaluate(inner.jaxpr, inner.consts, inputs, max_size)
-        elif eqn.primitive in _SUBSTITUTES and _is_small_real(inputs[0], max_size):
-            outputs = [_SUBSTITUTES[eqn.primitive](*inputs, **eqn.params)]
-        else:
-            with eqn.ctx.manager:
+        name_stack = source_info_util.current_name_stack() + eqn.source_info.name_stack
+        with source_info_util.user_context(eqn.source_info.traceback, name_stack=name_stack), eqn.ctx.manager:
+            # the original source lines stay on each equation (errors, profiles)
+            if eqn.primitive is primitives.jit_p:
+                inner = eqn.params["jaxpr"]
+                outputs = _evaluate(inner.jaxpr, inner.consts, inputs, max_size, substitutes)
+            elif eqn.primitive in substitutes and substitutes[eqn.primitive][1](*inputs, **eqn.params) <= max_size:
+                outputs = [substitutes[eqn.primitive][0](*inputs, **eqn.params)]
+            else:
                 outputs = eqn.primitive.bind(*inputs, **eqn.primitive.get_bind_params(eqn.params))
-            if not eqn.primitive.multiple_results:
-                outputs = [outputs]
+                if not eqn.primitive.multiple_results:
+                    outputs = [outputs]
         env.update(zip(eqn.outvars, outputs))
     return [read(var) for var in jaxpr.outvars]
 
 
-def _is_small_real(matrix, max_size: int) -> bool:
-    return matrix.shape[-1] <= max_size and jnp.issubdtype(matrix.dtype, jnp.floating)
+def _size(*operands, **_) -> float:
+    """The order of a factorisation or solve (its matrix's rows); infinite for non-real
+    operands, which are left to the library."""
+    real = all(jnp.issubdtype(x.dtype, jnp.floating) for x in operands)
+    return operands[0].shape[-1] if real else math.inf
+
+
+def _contraction_size(lhs, rhs, *, dimension_numbers, **_) -> float:
+    """Elements summed per output element of a ``dot_general``; infinite for non-real operands."""
+    real = all(jnp.issubdtype(x.dtype, jnp.floating) for x in (lhs, rhs))
+    return math.prod(lhs.shape[d] for d in dimension_numbers[0][0]) if real else math.inf
 
 
 def cholesky(a):
@@ -89,7 +107,7 @@ def triangular_solve(a, b, *, left_side: bool, lower: bool, transpose_a: bool, c
                      unit_diagonal: bool):
     """x with op(a) x = b (``left_side``) or x op(a) = b, op(a) = a or its transpose, a
     triangular (..., m, m): ``jax.lax.linalg.triangular_solve``'s contract for real matrices."""
-    del conjugate_a  # real matrices only (``_is_small_real``)
+    del conjugate_a  # real matrices only (``_size``)
     if not left_side:  # x op(a) = b  <=>  op(a)^T x^T = b^T
         solved = triangular_solve(a, jnp.swapaxes(b, -1, -2), left_side=True, lower=lower,
                                   transpose_a=not transpose_a, conjugate_a=False, unit_diagonal=unit_diagonal)
@@ -105,18 +123,39 @@ def triangular_solve(a, b, *, left_side: bool, lower: bool, transpose_a: bool, c
     return jnp.stack([rows[i] for i in range(m)], -2)
 
 
-_SUBSTITUTES = {
-    primitives.cholesky_p: cholesky,
-    primitives.triangular_solve_p: triangular_solve,
+def dot_general(lhs, rhs, *, dimension_numbers, preferred_element_type=None, **_):
+    """``jax.lax.dot_general`` as products and a sum unrolled over the contracted elements
+    (output: batch, lhs free, rhs free dimensions, as the primitive's)."""
+    (lhs_contract, rhs_contract), (lhs_batch, rhs_batch) = dimension_numbers
+    lhs_free = [d for d in range(lhs.ndim) if d not in lhs_contract and d not in lhs_batch]
+    rhs_free = [d for d in range(rhs.ndim) if d not in rhs_contract and d not in rhs_batch]
+    n_batch, n_lhs, n_rhs = len(lhs_batch), len(lhs_free), len(rhs_free)
+    count = math.prod(lhs.shape[d] for d in lhs_contract)
+    lhs = jnp.transpose(lhs, (*lhs_batch, *lhs_free, *lhs_contract))
+    rhs = jnp.transpose(rhs, (*rhs_batch, *rhs_free, *rhs_contract))
+    lhs = lhs.reshape(lhs.shape[:n_batch + n_lhs] + (1,) * n_rhs + (count,))
+    rhs = rhs.reshape(rhs.shape[:n_batch] + (1,) * n_lhs + rhs.shape[n_batch:n_batch + n_rhs] + (count,))
+    dtype = preferred_element_type or jnp.result_type(lhs, rhs)
+    if count == 0:
+        return jnp.zeros(jnp.broadcast_shapes(lhs.shape[:-1], rhs.shape[:-1]), dtype)
+    return sum(lhs[..., k] * rhs[..., k] for k in range(count)).astype(dtype)
+
+
+_SOLVES = {
+    primitives.cholesky_p: (cholesky, _size),
+    primitives.triangular_solve_p: (triangular_solve, _size),
 }
+_PRODUCTS = {primitives.dot_general_p: (dot_general, _contraction_size)}
 
 
-def library_linalg_calls(fn: Callable, *args) -> int:
-    """How many Cholesky factorisations and triangular solves ``fn(*args)`` leaves to the
-    library, counted through nested jaxprs (each loop body once)."""
+def library_linalg_calls(fn: Callable, *args, products: bool = False) -> int:
+    """How many Cholesky factorisations and triangular solves (and, with ``products``,
+    ``dot_general`` contractions) ``fn(*args)`` leaves to the library, counted through nested
+    jaxprs (each loop body once)."""
+    counted = {**_SOLVES, **(_PRODUCTS if products else {})}
 
     def count(jaxpr) -> int:
-        return sum(eqn.primitive in _SUBSTITUTES for eqn in jaxpr.eqns) + sum(
+        return sum(eqn.primitive in counted for eqn in jaxpr.eqns) + sum(
             count(inner) for eqn in jaxpr.eqns for inner in _inner_jaxprs(eqn))
 
     return count(jax.make_jaxpr(fn)(*args).jaxpr)

@@ -153,7 +153,8 @@ def environment(plant: Plant, step: int) -> dict:
         import mujoco
 
         info = plant.model.info  # a hand-built MJX model may not say how its step is differentiated
-        record.update(mujoco=mujoco.__version__, mjx_gradient=info.get("gradient"), mjx_unroll=info.get("unroll"))
+        record.update(mujoco=mujoco.__version__, mjx_gradient=info.get("gradient"), mjx_unroll=info.get("unroll"),
+                      mjx_linalg=info.get("linalg"))
     return record
 
 

@@ -29,7 +29,7 @@ from transmpc_mjx.plants.spec.task import SpecTask
 
 def load_spec_plant(path: str | Path, **step_options) -> Plant:
     """The MJX plant a spec file describes: its model and its task, composed. ``step_options``
-    (``gradient``, ``unroll``) choose how the physics step is differentiated
+    (``gradient``, ``unroll``, ``linalg``) choose how the physics step is differentiated
     (``mjx_plant.make_step``)."""
     spec = read_spec(path)
     model = SpecModel(spec)
