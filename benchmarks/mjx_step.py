@@ -21,7 +21,9 @@ from __future__ import annotations
 
 import concurrent.futures
 import dataclasses
+import gzip
 import time
+from pathlib import Path
 
 import _common as c
 import jax
@@ -116,6 +118,15 @@ def compile_all(config, variants: list[str], workload) -> list[dict]:
     return rows
 
 
+def write_hlo(rows: list[dict], directory: str) -> None:
+    """The compiled program of each variant as XLA optimised it (its fusions are the kernels a
+    profile names), gzipped."""
+    Path(directory).mkdir(parents=True, exist_ok=True)
+    for row in rows:
+        with gzip.open(Path(directory) / f"{row['variant']}.hlo.txt.gz", "wt") as f:
+            f.write(row["compiled"].as_text())
+
+
 def time_all(rows: list[dict], n_calls: int, lock_file: str | None) -> None:
     """One warm-up call, then ``n_calls`` timed calls of every variant in rotation (wall and
     process CPU seconds: on a shared CPU the latter is the steadier measure of the work)."""
@@ -143,6 +154,7 @@ def profile_all(rows: list[dict], directory: str, lock_file: str | None) -> None
         row["args"], _ = row["advance"](row["args"], out)
         row["top_ops_source"], ops = top_ops(trace_dir, None, by_kind=True)
         row["op_events"], row["top_ops"] = sum(op["count"] for op in ops), ops[:20]
+        row["top_instances"] = top_ops(trace_dir, 12)[1]  # single kernels, named as in the HLO
         print(f"{row['variant']}: {row['op_events']} ops in one call ({row['top_ops_source']}); most time:")
         c.print_table(row["top_ops"], ["op", "ms", "share", "count"])
 
@@ -161,7 +173,7 @@ def summary(rows: list[dict], config) -> list[dict]:
             "trace_s": row["trace_s"], "compile_s": row["compile_s"], "temp_MB": row["temp_MB"],
             "loss_rel_diff": abs(row["first_loss"] - base["first_loss"]) / abs(base["first_loss"]),
             "seconds": row["seconds"], "cpu_seconds": row["cpu_seconds"],
-            **{k: row[k] for k in ("op_events", "top_ops_source", "top_ops") if k in row}})
+            **{k: row[k] for k in ("op_events", "top_ops_source", "top_ops", "top_instances") if k in row}})
     return results
 
 
@@ -178,6 +190,7 @@ def main() -> None:
     p.add_argument("--chunk", type=int, default=10, help="training iterations per device call")
     p.add_argument("--chunks", type=int, default=3, help="timed calls per variant after the warm-up call")
     p.add_argument("--profile", metavar="DIR", help="also trace one call of each variant into DIR/<variant>")
+    p.add_argument("--hlo", metavar="DIR", help="write each variant's optimised HLO to DIR/<variant>.hlo.txt.gz")
     p.add_argument("--lock", help="time only while holding an exclusive lock on this file (compile outside it)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=JSON",
                    help="config override as in python -m train")
@@ -192,6 +205,8 @@ def main() -> None:
     start = time.perf_counter()
     rows = compile_all(config, args.variants, physics_gradient if args.physics else training_chunk)
     setup_s = time.perf_counter() - start
+    if args.hlo:
+        write_hlo(rows, args.hlo)
     time_all(rows, args.chunks, args.lock)
     if args.profile:
         profile_all(rows, args.profile, args.lock)

@@ -172,9 +172,10 @@ LINALG = ("all", "solves", "library")
 
 def resolve_linalg(linalg: str | None = None) -> str:
     """Which of MJX's small linear-algebra calls ``make_step(linalg=linalg)`` writes out (None:
-    ``"solves"``; docs/benchmarks.md: 1.43x the library's forward-mode paper iteration on an H200
-    for the vehicle, 1.49x for the robot; 1.00x on the CPU)."""
-    linalg = "solves" if linalg is None else linalg
+    ``"all"``; docs/benchmarks.md: on an H100 the paper-preset forward-mode iteration runs 1.54x
+    the library's with the solves written out and 1.74x with the products too, the robot's 1.48x
+    and 1.71x; on the CPU the solves 1.00x)."""
+    linalg = "all" if linalg is None else linalg
     if linalg not in LINALG:
         raise ValueError(f"linalg {linalg!r} is not one of {LINALG}")
     return linalg

@@ -138,7 +138,12 @@ def dot_general(lhs, rhs, *, dimension_numbers, preferred_element_type=None, **_
     dtype = preferred_element_type or jnp.result_type(lhs, rhs)
     if count == 0:
         return jnp.zeros(jnp.broadcast_shapes(lhs.shape[:-1], rhs.shape[:-1]), dtype)
-    return sum(lhs[..., k] * rhs[..., k] for k in range(count)).astype(dtype)
+    return _sum_products(lhs, rhs, count).astype(dtype)
+
+
+def _sum_products(lhs, rhs, count: int):
+    """sum_k lhs[..., k] * rhs[..., k], unrolled (elementwise code, no reduction kernel)."""
+    return sum(lhs[..., k] * rhs[..., k] for k in range(count))
 
 
 _SOLVES = {
