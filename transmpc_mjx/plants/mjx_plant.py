@@ -159,26 +159,32 @@ def resolve_gradient(gradient: str | None = None) -> str:
     return gradient
 
 
-def step_info(xml, n_substeps: int, gradient: str | None = None, unroll: int = 1, linalg: str | None = None) -> dict:
-    """An MJX model's ``info`` for a step built by ``make_step(..., n_substeps, gradient, unroll)``:
-    its MJCF file, sub-steps, differentiation mode and loop unrolling (each run folder's
-    ``environment.jsonl`` records the last two: they change a result at the level of rounding)."""
-    return {"xml": str(xml), "substeps": n_substeps, "gradient": resolve_gradient(gradient), "unroll": unroll,
-            "linalg": resolve_linalg(linalg)}
-
-
 LINALG = ("all", "solves", "library")
+
+
+def default_linalg() -> str:
+    """What measured fastest where JAX runs (docs/benchmarks.md, the MJX iteration): on a GPU
+    ``"all"`` (H100, paper preset, forward mode: 1.74x the library's, 1.13x ``"solves"``; the
+    robot 1.71x / 1.16x), on the CPU ``"solves"`` (1.00x the library's, ``"all"`` 0.96x)."""
+    return "all" if jax.default_backend() == "gpu" else "solves"
 
 
 def resolve_linalg(linalg: str | None = None) -> str:
     """Which of MJX's small linear-algebra calls ``make_step(linalg=linalg)`` writes out (None:
-    ``"all"``; docs/benchmarks.md: on an H100 the paper-preset forward-mode iteration runs 1.54x
-    the library's with the solves written out and 1.74x with the products too, the robot's 1.48x
-    and 1.71x; on the CPU the solves 1.00x)."""
-    linalg = "all" if linalg is None else linalg
+    :func:`default_linalg`)."""
+    linalg = default_linalg() if linalg is None else linalg
     if linalg not in LINALG:
         raise ValueError(f"linalg {linalg!r} is not one of {LINALG}")
     return linalg
+
+
+def step_info(xml, n_substeps: int, gradient: str | None = None, unroll: int = 1, linalg: str | None = None) -> dict:
+    """An MJX model's ``info`` for a step built by ``make_step(..., n_substeps, gradient, unroll,
+    linalg=linalg)``: its MJCF file, sub-steps, differentiation mode, loop unrolling and written-out
+    linear algebra (each run folder's ``environment.jsonl`` records the last three: they change a
+    result at the level of rounding)."""
+    return {"xml": str(xml), "substeps": n_substeps, "gradient": resolve_gradient(gradient), "unroll": unroll,
+            "linalg": resolve_linalg(linalg)}
 
 
 def make_step(model: mujoco.MjModel, ctrl_law: Callable, n_substeps: int, gradient: str | None = None,
