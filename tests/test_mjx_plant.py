@@ -232,8 +232,10 @@ def test_the_wheel_frame_tyre_steers_as_the_law_to_first_order_and_slows_the_car
         mjx_robots.vehicle_model(tyre_frame="wheels")
 
 
-@pytest.mark.parametrize("variant", [{}, {"tyre_frame": "wheel"}, {"steering_drag": True}],
-                         ids=["law", "wheel-frame", "steering-drag"])
+@pytest.mark.parametrize("variant", [
+    pytest.param({}, id="law"),  # the study variants compile their own steps: slow
+    pytest.param({"tyre_frame": "wheel"}, id="wheel-frame", marks=pytest.mark.slow),
+    pytest.param({"steering_drag": True}, id="steering-drag", marks=pytest.mark.slow)])
 def test_randomised_steering_is_a_gain_on_the_command_and_nominal_where_embedded(variant):
     """With ``steering_gain_range`` the MJX vehicle carries its episode's steering gain g in s:
     one step with g is the same variant's nominal step under the command g * delta (to float32

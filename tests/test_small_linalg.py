@@ -84,26 +84,25 @@ def test_inline_function_is_the_same_under_grad_vmap_and_closure():
         assert library_linalg_calls(inline_small_linalg(lambda b: solve(0.3, a[0], b), max_size=3), b[0]) == 3
 
 
-def test_the_vehicle_step_is_the_same_with_its_solves_written_out():
-    """One MJX vehicle control step (float64): next state and Jacobian equal the library's to
-    1e-10, in reverse mode through the default CPU mode and in forward mode through the GPU's;
-    no library solve is left in the inline step. The mode is recorded with the model."""
+def test_the_vehicle_step_is_the_same_with_its_linear_algebra_written_out():
+    """One MJX vehicle control step (float64): the GPU's default (forward mode, solves and
+    products written out) gives the library's next state and Jacobian to 1e-10 (the CPU's
+    default, solves only, is checked against central differences in test_mjx_plant.py); what
+    each mode leaves to the library, and the mode recorded with the model."""
     with jax.enable_x64(True):
         steps = {(gradient, linalg): mjx_robots.vehicle_model(gradient=gradient, linalg=linalg)
                  for gradient, linalg in [("remat", "library"), ("remat", "solves"), ("forward", "all")]}
-        model = steps["remat", "library"]
-        s0, u0 = model.embed(jnp.asarray([0.3, -0.2, 0.1, 4.0, 0.2, 0.1])), jnp.asarray([0.4, 0.05])
-        assert library_linalg_calls(model.step, s0, u0) > 0
-        assert library_linalg_calls(steps["remat", "solves"].step, s0, u0) == 0
-        assert library_linalg_calls(steps["remat", "solves"].step, s0, u0, products=True) > 0
-        assert library_linalg_calls(steps["forward", "all"].step, s0, u0, products=True) == 0
+        s0, u0 = steps["remat", "library"].embed(jnp.asarray([0.3, -0.2, 0.1, 4.0, 0.2, 0.1])), jnp.asarray([0.4, 0.05])
+        calls = {key: (library_linalg_calls(m.step, s0, u0), library_linalg_calls(m.step, s0, u0, products=True))
+                 for key, m in steps.items()}
+        assert calls["remat", "library"][0] > 0 and calls["remat", "solves"][0] == 0
+        assert calls["remat", "solves"][1] > 0 and calls["forward", "all"][1] == 0
         assert {key: m.info["linalg"] for key, m in steps.items()} == {key: key[1] for key in steps}
-        want = jax.jit(jax.jacrev(model.step, argnums=(0, 1)))(s0, u0)
-        for key, jacobian in [(("remat", "solves"), jax.jacrev), (("forward", "all"), jax.jacfwd)]:
-            step = steps[key].step
-            np.testing.assert_allclose(step(s0, u0), model.step(s0, u0), rtol=1e-10, atol=1e-10)
-            got = jax.jit(jacobian(step, argnums=(0, 1)))(s0, u0)
-            for g, w in zip(got, want):
-                np.testing.assert_allclose(g, w, rtol=1e-10, atol=1e-10 * np.abs(w).max(), err_msg=str(key))
+        with_jacobian = lambda step, jacobian: jax.jit(lambda s, u: (step(s, u), jacobian(step, argnums=(0, 1))(s, u)))
+        want_next, want = with_jacobian(steps["remat", "library"].step, jax.jacrev)(s0, u0)
+        got_next, got = with_jacobian(steps["forward", "all"].step, jax.jacfwd)(s0, u0)
+        np.testing.assert_allclose(got_next, want_next, rtol=1e-10, atol=1e-10)
+        for g, w in zip(got, want):
+            np.testing.assert_allclose(g, w, rtol=1e-10, atol=1e-10 * np.abs(w).max())
     with pytest.raises(ValueError, match="linalg"):
         mjx_robots.vehicle_model(linalg="cusolver")
