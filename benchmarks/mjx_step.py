@@ -123,7 +123,7 @@ def write_hlo(rows: list[dict], directory: str) -> None:
     profile names), gzipped."""
     Path(directory).mkdir(parents=True, exist_ok=True)
     for row in rows:
-        with gzip.open(Path(directory) / f"{row['variant']}.hlo.txt.gz", "wt") as f:
+        with gzip.open(Path(directory) / f"{row['variant'].replace('+', '_')}.hlo.txt.gz", "wt") as f:
             f.write(row["compiled"].as_text())
 
 
@@ -190,7 +190,7 @@ def main() -> None:
     p.add_argument("--chunk", type=int, default=10, help="training iterations per device call")
     p.add_argument("--chunks", type=int, default=3, help="timed calls per variant after the warm-up call")
     p.add_argument("--profile", metavar="DIR", help="also trace one call of each variant into DIR/<variant>")
-    p.add_argument("--hlo", metavar="DIR", help="write each variant's optimised HLO to DIR/<variant>.hlo.txt.gz")
+    p.add_argument("--hlo", metavar="DIR", help="write each variant's optimised HLO to DIR/<variant, + as _>.hlo.txt.gz")
     p.add_argument("--lock", help="time only while holding an exclusive lock on this file (compile outside it)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=JSON",
                    help="config override as in python -m train")
