@@ -18,15 +18,19 @@ from transmpc_mjx.plants.small_linalg import (cholesky, dot_general, inline_smal
 
 @pytest.mark.parametrize("n", [1, 3, 5])
 def test_substitutes_match_the_library_for_every_flag(n):
-    """Cholesky and all 16 flag combinations of the triangular solve, batched (float64, 1e-12)."""
+    """Cholesky and all 16 flag combinations of the triangular solve, batched (float64, 1e-12),
+    with junk in the triangle each must not read."""
     rng = np.random.default_rng(n)
+    junk = lambda lower: np.triu(rng.normal(size=(4, n, n)), 1) if lower else np.tril(rng.normal(size=(4, n, n)), -1)
     with jax.enable_x64(True):
         x = rng.normal(size=(4, n, n))
-        spd = jnp.asarray(x @ x.transpose(0, 2, 1) + n * np.eye(n))
-        np.testing.assert_allclose(cholesky(spd), jnp.linalg.cholesky(spd), rtol=1e-12, atol=1e-12)
+        spd = x @ x.transpose(0, 2, 1) + n * np.eye(n)
+        upper_junk = jnp.asarray(np.tril(spd) + junk(True))
+        np.testing.assert_allclose(cholesky(upper_junk), jax.lax.linalg.cholesky(upper_junk, symmetrize_input=False),
+                                   rtol=1e-12, atol=1e-12)
         lower_factor = np.tril(rng.normal(size=(4, n, n))) + 3 * np.eye(n)
         for left_side, lower, transpose_a, unit_diagonal in itertools.product([True, False], repeat=4):
-            a = jnp.asarray(lower_factor if lower else lower_factor.transpose(0, 2, 1))
+            a = jnp.asarray((lower_factor if lower else lower_factor.transpose(0, 2, 1)) + junk(lower))
             b = jnp.asarray(rng.normal(size=(4, n, 2) if left_side else (4, 2, n)))
             flags = dict(left_side=left_side, lower=lower, transpose_a=transpose_a, conjugate_a=False,
                          unit_diagonal=unit_diagonal)
@@ -53,8 +57,30 @@ def test_written_out_products_match_dot_general(lhs_shape, rhs_shape, dimension_
         np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
 
 
-def test_a_matrix_that_is_not_positive_definite_gives_nan():
-    assert np.isnan(cholesky(jnp.array([[1.0, 2.0], [2.0, 1.0]]))).any()
+def test_a_matrix_that_is_not_positive_definite_gives_no_solution():
+    """An indefinite matrix: NaN from the failing pivot on, and a solve with it all NaN, as the
+    library's; a singular one: no finite solution either."""
+    indefinite = jnp.array([[1.0, 2.0], [2.0, 1.0]])
+    factor = cholesky(indefinite)
+    assert np.isfinite(factor[0]).all() and np.isnan(factor[1, 1])
+    for a in (indefinite, jnp.array([[1.0, 1.0], [1.0, 1.0]])):
+        factor = cholesky(a)
+        flags = dict(left_side=True, lower=True, conjugate_a=False, unit_diagonal=False)
+        solved = triangular_solve(factor, triangular_solve(factor, jnp.ones((2, 1)), transpose_a=False, **flags),
+                                  transpose_a=True, **flags)
+        assert not np.isfinite(solved).any()
+
+
+@pytest.mark.parametrize("dtype", ["bfloat16", "float16"])
+def test_written_out_products_accumulate_in_the_preferred_type(dtype):
+    """Low-precision operands with a float32 result: summed in float32, as the library's."""
+    rng = np.random.default_rng(1)
+    lhs, rhs = (jnp.asarray(rng.normal(size=(3, 8)), dtype) for _ in range(2))
+    dimension_numbers = (((1,), (1,)), ((), ()))
+    want = jax.lax.dot_general(lhs, rhs, dimension_numbers, preferred_element_type=jnp.float32)
+    got = dot_general(lhs, rhs, dimension_numbers=dimension_numbers, preferred_element_type=jnp.float32)
+    assert got.dtype == jnp.float32
+    np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-6)
 
 
 def test_inline_function_is_the_same_under_grad_vmap_and_closure():
@@ -97,6 +123,8 @@ def test_the_vehicle_step_is_the_same_with_its_linear_algebra_written_out():
                  for key, m in steps.items()}
         assert calls["remat", "library"][0] > 0 and calls["remat", "solves"][0] == 0
         assert calls["remat", "solves"][1] > 0 and calls["forward", "all"][1] == 0
+        # forward mode's tangent rule (what a GPU differentiates) steps the same written-out code
+        assert library_linalg_calls(jax.jacfwd(steps["forward", "all"].step, argnums=(0, 1)), s0, u0) == 0
         assert {key: m.info["linalg"] for key, m in steps.items()} == {key: key[1] for key in steps}
         with_jacobian = lambda step, jacobian: jax.jit(lambda s, u: (step(s, u), jacobian(step, argnums=(0, 1))(s, u)))
         want_next, want = with_jacobian(steps["remat", "library"].step, jax.jacrev)(s0, u0)

@@ -10,13 +10,15 @@ its layout, and it splits the elementwise code around it into more kernels. For 
 chassis these launches cost far more than the arithmetic. :func:`inline_small_linalg` evaluates
 a function with those primitives, where they act on small matrices, replaced by unrolled
 elementwise code, which XLA fuses with the code around it and which differentiates and
-vectorises like any other. Values agree with the library's to float rounding (the products are
-summed in the operands' precision, never in TensorFloat-32).
+vectorises like any other. Values agree with the library's to float rounding; the products are
+computed in full float32, where a GPU dot at default precision may round its inputs to
+TensorFloat-32.
 """
 from __future__ import annotations
 
 import functools
 import math
+import operator
 from typing import Callable
 
 import jax
@@ -77,7 +79,7 @@ def _evaluate(jaxpr, consts, args, max_size: int, substitutes: dict) -> list:
 
 
 def _size(*operands, **_) -> float:
-    """The order of a factorisation or solve (its matrix's rows); infinite for non-real
+    """The order of a factorisation or solve (its square matrix's size); infinite for non-real
     operands, which are left to the library."""
     real = all(jnp.issubdtype(x.dtype, jnp.floating) for x in operands)
     return operands[0].shape[-1] if real else math.inf
@@ -91,16 +93,24 @@ def _contraction_size(lhs, rhs, *, dimension_numbers, **_) -> float:
 
 def cholesky(a):
     """Lower Cholesky factor of the symmetric ``a`` (..., n, n), read from its lower triangle,
-    zeros above the diagonal; NaN where ``a`` is not positive definite (as the library's)."""
+    zeros above the diagonal. Where ``a`` is not positive definite, the entries from the first
+    failing pivot on are NaN (the library's whole factor is NaN) or, for a zero pivot of a
+    singular ``a``, that pivot is 0; a solve with either factor gives NaN or inf, as with the
+    library's."""
     n = a.shape[-1]
     factor = {}
     for j in range(n):
-        pivot = jnp.sqrt(a[..., j, j] - sum(factor[j, k] ** 2 for k in range(j)))
+        pivot = jnp.sqrt(_minus(a[..., j, j], (factor[j, k] ** 2 for k in range(j))))
         factor[j, j] = pivot
         for i in range(j + 1, n):
-            factor[i, j] = (a[..., i, j] - sum(factor[i, k] * factor[j, k] for k in range(j))) / pivot
+            factor[i, j] = _minus(a[..., i, j], (factor[i, k] * factor[j, k] for k in range(j))) / pivot
     zero = jnp.zeros_like(a[..., 0, 0])
     return jnp.stack([jnp.stack([factor.get((i, j), zero) for j in range(n)], -1) for i in range(n)], -2)
+
+
+def _minus(x, terms):
+    """x minus each of ``terms`` in turn (no operation when there are none)."""
+    return functools.reduce(operator.sub, terms, x)
 
 
 def triangular_solve(a, b, *, left_side: bool, lower: bool, transpose_a: bool, conjugate_a: bool,
@@ -118,14 +128,17 @@ def triangular_solve(a, b, *, left_side: bool, lower: bool, transpose_a: bool, c
     order = range(m) if forward else range(m - 1, -1, -1)
     rows = {}
     for i in order:
-        row = b[..., i, :] - sum(entry(i, j) * rows[j] for j in rows)
+        row = _minus(b[..., i, :], (entry(i, j) * rows[j] for j in rows))
         rows[i] = row if unit_diagonal else row / entry(i, i)
     return jnp.stack([rows[i] for i in range(m)], -2)
 
 
 def dot_general(lhs, rhs, *, dimension_numbers, preferred_element_type=None, **_):
     """``jax.lax.dot_general`` as products and a sum unrolled over the contracted elements
-    (output: batch, lhs free, rhs free dimensions, as the primitive's)."""
+    (output: batch, lhs free, rhs free dimensions, as the primitive's), in
+    ``preferred_element_type`` where given; ``precision`` does not apply: the products are
+    always computed in full precision of that type (a GPU dot at default precision may round
+    float32 inputs to TensorFloat-32)."""
     (lhs_contract, rhs_contract), (lhs_batch, rhs_batch) = dimension_numbers
     lhs_free = [d for d in range(lhs.ndim) if d not in lhs_contract and d not in lhs_batch]
     rhs_free = [d for d in range(rhs.ndim) if d not in rhs_contract and d not in rhs_batch]
@@ -138,12 +151,12 @@ def dot_general(lhs, rhs, *, dimension_numbers, preferred_element_type=None, **_
     dtype = preferred_element_type or jnp.result_type(lhs, rhs)
     if count == 0:
         return jnp.zeros(jnp.broadcast_shapes(lhs.shape[:-1], rhs.shape[:-1]), dtype)
-    return _sum_products(lhs, rhs, count).astype(dtype)
+    return _sum_products(lhs.astype(dtype), rhs.astype(dtype), count)
 
 
 def _sum_products(lhs, rhs, count: int):
     """sum_k lhs[..., k] * rhs[..., k], unrolled (elementwise code, no reduction kernel)."""
-    return sum(lhs[..., k] * rhs[..., k] for k in range(count))
+    return functools.reduce(operator.add, (lhs[..., k] * rhs[..., k] for k in range(count)))
 
 
 _SOLVES = {
