@@ -213,7 +213,7 @@ def make_step(model: mujoco.MjModel, ctrl_law: Callable, n_substeps: int, gradie
         each library call is several kernels for a 3 x 3 system; ``"all"`` writes out its small
         ``dot_general`` contractions too; ``"library"`` leaves everything to XLA and LAPACK /
         cuSOLVER. Same values up to float rounding (the written-out products are full float32,
-        where a GPU dot may round its inputs to TensorFloat-32). None: :func:`resolve_linalg`.
+        where a GPU dot may round its inputs to TensorFloat-32). None: :func:`default_linalg`.
     Returns:
       the step on ``s = [qpos, qvel, extra]``; ``extra`` is carried through unchanged.
     """
