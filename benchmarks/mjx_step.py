@@ -38,13 +38,12 @@ def step_options(variant: str) -> dict:
     gradient, *modifiers = variant.split("+")
     options = {"gradient": gradient, "unroll": 1}
     for modifier in modifiers:
-        key = "linalg" if modifier in LINALG else "unroll" if modifier.startswith("unroll") else None
-        if key is None or key in options.keys() - {"unroll"} or (key == "unroll" and not modifier[6:].isdigit()):
-            gradient = None  # unknown or repeated
-        elif key == "linalg":
+        if modifier in LINALG and "linalg" not in options:
             options["linalg"] = modifier
-        else:
+        elif modifier.startswith("unroll") and modifier[6:].isdigit():
             options["unroll"] = int(modifier[6:])
+        else:  # unknown, or a second linalg
+            gradient = None
     if gradient not in GRADIENTS:
         raise ValueError(f"variant {variant!r}: expected one of {GRADIENTS}, optionally +unroll<K> and "
                          f"+{' or +'.join(LINALG)}")

@@ -122,10 +122,11 @@ bench mjx_step_wide 120 named python3 benchmarks/mjx_step.py $Q --preset $PRESET
   $MJX_STEP --set batch_size=8192 --out "$OUT/mjx_step_wide.json" $LOCK
 # the remat step with XLA's command buffers (CUDA graphs) also around while loops: the sub-step scan
 # launches many small kernels per iteration, which a graph replays without a launch each
-bench mjx_step_cmdbuf 120 named env XLA_FLAGS="--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,CONDITIONAL,WHILE" \
+CMDBUF_FLAGS="--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,CONDITIONAL,WHILE"
+bench mjx_step_cmdbuf 120 named env XLA_FLAGS="$CMDBUF_FLAGS" \
   python3 benchmarks/mjx_step.py $Q --preset $PRESET --variants remat $MJX_STEP --out "$OUT/mjx_step_cmdbuf.json" $LOCK
 # the same with every sub-step kernel an XLA fusion (linalg="all": no library call left in the loops)
-bench mjx_step_cmdbuf_all 120 named env XLA_FLAGS="--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,CONDITIONAL,WHILE" \
+bench mjx_step_cmdbuf_all 120 named env XLA_FLAGS="$CMDBUF_FLAGS" \
   python3 benchmarks/mjx_step.py $Q --preset $PRESET --variants forward+all $MJX_STEP --out "$OUT/mjx_step_cmdbuf_all.json" $LOCK
 bench mjx_physics 60 named python3 benchmarks/mjx_step.py $Q --preset $PRESET --variants remat forward --physics \
   $MJX_STEP --out "$OUT/mjx_physics.json" $LOCK

@@ -42,10 +42,11 @@ def inline_small_linalg(fn: Callable, max_size: int = MAX_SIZE, products: bool =
     to the library.
     """
 
+    substitutes = {**_SOLVES, **(_PRODUCTS if products else {})}
+
     @functools.wraps(fn)
     def wrapped(*args):
         closed, out_shape = jax.make_jaxpr(fn, return_shape=True)(*args)
-        substitutes = {**_SOLVES, **(_PRODUCTS if products else {})}
         outs = _evaluate(closed.jaxpr, closed.consts, jax.tree.leaves(args), max_size, substitutes)
         return jax.tree.unflatten(jax.tree.structure(out_shape), outs)
 
@@ -173,15 +174,6 @@ def library_linalg_calls(fn: Callable, *args, products: bool = False) -> int:
     counted = {**_SOLVES, **(_PRODUCTS if products else {})}
 
     def count(jaxpr) -> int:
-        return sum(eqn.primitive in counted for eqn in jaxpr.eqns) + sum(
-            count(inner) for eqn in jaxpr.eqns for inner in _inner_jaxprs(eqn))
+        return sum(eqn.primitive in counted for eqn in jaxpr.eqns) + sum(map(count, jcore.subjaxprs(jaxpr)))
 
     return count(jax.make_jaxpr(fn)(*args).jaxpr)
-
-
-def _inner_jaxprs(eqn):
-    for param in eqn.params.values():
-        for item in param if isinstance(param, (tuple, list)) else (param,):
-            inner = getattr(item, "jaxpr", item)
-            if hasattr(inner, "eqns"):
-                yield inner
