@@ -13,6 +13,12 @@ elementwise code, which XLA fuses with the code around it and which differentiat
 vectorises like any other. Values agree with the library's to float rounding; the products are
 computed in full float32, where a GPU dot at default precision may round its inputs to
 TensorFloat-32.
+
+With ``indexing``, gathers and scatter-adds whose indices are known when the function is traced
+(MJX walks its kinematic tree with ``take`` and segment sums over constant index tables) become
+static slices, stacks and padded sums. A vectorised gather or scatter is a kernel of its own, in
+a layout that needs transposes around it, and XLA cannot see which elements it selects; static
+slices are plain array code that XLA simplifies and fuses.
 """
 from __future__ import annotations
 
@@ -24,16 +30,21 @@ from typing import Callable
 import jax
 import jax.extend.core as jcore
 import jax.numpy as jnp
+import numpy as np
 from jax.extend import source_info_util
 from jax.extend.core import primitives
 
 MAX_SIZE = 8
+MAX_WINDOWS = 32  # gathers and scatter-adds of at most this many windows are written out
 
 
-def inline_small_linalg(fn: Callable, max_size: int = MAX_SIZE, products: bool = True) -> Callable:
+def inline_small_linalg(fn: Callable, max_size: int = MAX_SIZE, products: bool = True,
+                        indexing: bool = False) -> Callable:
     """``fn`` with its Cholesky factorisations and triangular solves of matrices of at most
     ``max_size`` rows, and (``products``) its ``dot_general`` contractions over at most
-    ``max_size`` elements, written out in elementwise operations.
+    ``max_size`` elements, written out in elementwise operations; with ``indexing``, its gathers
+    and scatter-adds of constant indices (integer arithmetic on constants is evaluated at trace
+    time to find them) written out as static slices.
 
     ``fn`` is traced to a jaxpr at each call and re-evaluated equation by equation, with nested
     ``jit`` calls inlined; every other primitive is bound as traced, so closed-over values and
@@ -42,18 +53,18 @@ def inline_small_linalg(fn: Callable, max_size: int = MAX_SIZE, products: bool =
     to the library.
     """
 
-    substitutes = {**_SOLVES, **(_PRODUCTS if products else {})}
+    substitutes = {**_SOLVES, **(_PRODUCTS if products else {}), **(_INDEXING if indexing else {})}
 
     @functools.wraps(fn)
     def wrapped(*args):
         closed, out_shape = jax.make_jaxpr(fn, return_shape=True)(*args)
-        outs = _evaluate(closed.jaxpr, closed.consts, jax.tree.leaves(args), max_size, substitutes)
+        outs = _evaluate(closed.jaxpr, closed.consts, jax.tree.leaves(args), max_size, substitutes, indexing)
         return jax.tree.unflatten(jax.tree.structure(out_shape), outs)
 
     return wrapped
 
 
-def _evaluate(jaxpr, consts, args, max_size: int, substitutes: dict) -> list:
+def _evaluate(jaxpr, consts, args, max_size: int, substitutes: dict, fold: bool) -> list:
     env = {}
 
     def read(var):
@@ -68,7 +79,12 @@ def _evaluate(jaxpr, consts, args, max_size: int, substitutes: dict) -> list:
             # the original source lines stay on each equation (errors, profiles)
             if eqn.primitive is primitives.jit_p:
                 inner = eqn.params["jaxpr"]
-                outputs = _evaluate(inner.jaxpr, inner.consts, inputs, max_size, substitutes)
+                outputs = _evaluate(inner.jaxpr, inner.consts, inputs, max_size, substitutes, fold)
+            elif fold and _integer_constant(eqn, inputs):
+                with jax.ensure_compile_time_eval():
+                    outputs = eqn.primitive.bind(*inputs, **eqn.primitive.get_bind_params(eqn.params))
+                if not eqn.primitive.multiple_results:
+                    outputs = [outputs]
             elif eqn.primitive in substitutes and substitutes[eqn.primitive][1](*inputs, **eqn.params) <= max_size:
                 outputs = [substitutes[eqn.primitive][0](*inputs, **eqn.params)]
             else:
@@ -77,6 +93,14 @@ def _evaluate(jaxpr, consts, args, max_size: int, substitutes: dict) -> list:
                     outputs = [outputs]
         env.update(zip(eqn.outvars, outputs))
     return [read(var) for var in jaxpr.outvars]
+
+
+def _integer_constant(eqn, inputs) -> bool:
+    """Whether ``eqn`` computes integers or booleans from values known at trace time (index
+    arithmetic, such as ``take``'s wrapping of negative indices), so it can be evaluated now."""
+    return (not eqn.effects and next(jcore.jaxprs_in_params(eqn.params), None) is None
+            and not any(isinstance(x, jax.core.Tracer) for x in inputs)
+            and all(jnp.issubdtype(v.aval.dtype, jnp.integer) or v.aval.dtype == bool for v in eqn.outvars))
 
 
 def _size(*operands, **_) -> float:
@@ -160,11 +184,82 @@ def _sum_products(lhs, rhs, count: int):
     return functools.reduce(operator.add, (lhs[..., k] * rhs[..., k] for k in range(count)))
 
 
+def _window_starts(operand_shape, indices, index_to_operand_dims, window_shape) -> np.ndarray | None:
+    """Each window's start in operand coordinates, (windows, operand rank), for indices known at
+    trace time (the index vector in their last axis) of at most ``MAX_WINDOWS`` windows that all
+    lie inside the operand; None otherwise (left to the library)."""
+    if isinstance(indices, jax.core.Tracer) or not jnp.issubdtype(indices.dtype, jnp.integer):
+        return None
+    indices = np.asarray(indices)
+    indices = indices.reshape(-1, indices.shape[-1])
+    if not 0 < len(indices) <= MAX_WINDOWS:
+        return None
+    starts = np.zeros((len(indices), len(operand_shape)), dtype=np.int64)
+    starts[:, list(index_to_operand_dims)] = indices
+    inside = (starts >= 0) & (starts + np.asarray(window_shape) <= np.asarray(operand_shape))
+    return starts if inside.all() else None
+
+
+def _gather_windows(operand, indices, *, dimension_numbers, slice_sizes, **_) -> float:
+    """0 where :func:`gather` applies (constant in-bound indices, no batching dimensions)."""
+    static = not dimension_numbers.operand_batching_dims and _window_starts(
+        operand.shape, indices, dimension_numbers.start_index_map, slice_sizes) is not None
+    return 0 if static else math.inf
+
+
+def gather(operand, indices, *, dimension_numbers, slice_sizes, **_):
+    """``jax.lax.gather`` with indices known at trace time: one static slice per window, stacked
+    and laid out as the primitive's output (batch dimensions around ``offset_dims``)."""
+    dims = dimension_numbers
+    starts = _window_starts(operand.shape, indices, dims.start_index_map, slice_sizes)
+    windows = [jnp.squeeze(jax.lax.slice(operand, tuple(start), tuple(start + np.asarray(slice_sizes))),
+                           dims.collapsed_slice_dims) for start in starts]
+    batch_shape = tuple(np.shape(indices)[:-1])
+    stacked = jnp.stack(windows).reshape(batch_shape + windows[0].shape)
+    batch_axes = iter(range(len(batch_shape)))
+    offset_axes = iter(range(len(batch_shape), stacked.ndim))
+    order = [next(offset_axes) if axis in dims.offset_dims else next(batch_axes) for axis in range(stacked.ndim)]
+    return jnp.transpose(stacked, order)
+
+
+def _scatter_windows(operand, indices, updates, *, dimension_numbers, **_) -> float:
+    """0 where :func:`scatter_add` applies (constant in-bound indices, no batching dimensions)."""
+    if dimension_numbers.operand_batching_dims or isinstance(indices, jax.core.Tracer):
+        return math.inf
+    shape = _scatter_window_shape(updates, dimension_numbers)
+    static = _window_starts(operand.shape, indices, dimension_numbers.scatter_dims_to_operand_dims, shape)
+    return 0 if static is not None else math.inf
+
+
+def _scatter_window_shape(updates, dims) -> list[int]:
+    """An update window's shape in operand rank (its inserted dimensions of size 1)."""
+    shape = [updates.shape[d] for d in dims.update_window_dims]
+    for axis in sorted(dims.inserted_window_dims):
+        shape.insert(axis, 1)
+    return shape
+
+
+def scatter_add(operand, indices, updates, *, dimension_numbers, **_):
+    """``jax.lax.scatter_add`` with indices known at trace time: the operand plus each update
+    window padded with zeros to the operand's shape at its start."""
+    dims = dimension_numbers
+    shape = _scatter_window_shape(updates, dims)
+    starts = _window_starts(operand.shape, indices, dims.scatter_dims_to_operand_dims, shape)
+    scatter_axes = [d for d in range(updates.ndim) if d not in dims.update_window_dims]
+    windows = jnp.moveaxis(updates, scatter_axes, range(len(scatter_axes))).reshape((len(starts), *shape))
+    zero = jnp.zeros((), operand.dtype)
+    padded = (jax.lax.pad(window.astype(operand.dtype), zero,
+                          [(int(s), n - int(s) - w, 0) for s, n, w in zip(start, operand.shape, shape)])
+              for start, window in zip(starts, windows))
+    return functools.reduce(operator.add, padded, operand)
+
+
 _SOLVES = {
     primitives.cholesky_p: (cholesky, _size),
     primitives.triangular_solve_p: (triangular_solve, _size),
 }
 _PRODUCTS = {primitives.dot_general_p: (dot_general, _contraction_size)}
+_INDEXING = {primitives.gather_p: (gather, _gather_windows), primitives.scatter_add_p: (scatter_add, _scatter_windows)}
 
 
 def library_linalg_calls(fn: Callable, *args, products: bool = False) -> int:
