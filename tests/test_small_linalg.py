@@ -6,6 +6,7 @@ from __future__ import annotations
 import itertools
 
 import jax
+import jax.extend.core
 import jax.numpy as jnp
 import jax.scipy.linalg as jsl
 import numpy as np
@@ -108,6 +109,49 @@ def test_inline_function_is_the_same_under_grad_vmap_and_closure():
         assert library_linalg_calls(inline_small_linalg(lambda b: solve(0.3, a[0], b)), b[0]) == 0
         assert library_linalg_calls(lambda b: solve(0.3, a[0], b), b[0]) == 3  # a factorisation, two solves
         assert library_linalg_calls(inline_small_linalg(lambda b: solve(0.3, a[0], b), max_size=3), b[0]) == 3
+
+
+INDEXING_CASES = {
+    "take": lambda x: jnp.take(x, np.array([2, 0, 3, 3]), axis=0),
+    "take, negative, 2-d indices": lambda x: jnp.take(x, np.array([[1, -1], [0, 2]]), axis=1),
+    "advanced and slice": lambda x: x[np.array([1, 0]), 1:4, np.array([2, 0])],
+    "broadcast indices": lambda x: x[np.array([1, 3])[:, None], np.array([0, 4, 2])],
+    "vmapped take": lambda x: jax.vmap(lambda row: jnp.take(row, np.array([2, 0]), axis=0))(x),
+    "segment sum": lambda x: jax.ops.segment_sum(x, np.array([0, 0, 1, 2]), 3),
+    "at[].add, repeated": lambda x: x.at[np.array([1, 0, 1]), :, 2].add(x[:3, :, 0]),
+    "at[].add, 2-d": lambda x: x.at[np.array([[1], [3]]), np.array([[0, 4]])].add(x[:2, :2]),
+}
+
+
+def _gathers_and_scatters(fn, *args) -> int:
+    def count(jaxpr) -> int:
+        here = sum(eqn.primitive.name in ("gather", "scatter-add") for eqn in jaxpr.eqns)
+        return here + sum(map(count, jax.extend.core.subjaxprs(jaxpr)))
+    return count(jax.make_jaxpr(fn)(*args).jaxpr)
+
+
+@pytest.mark.parametrize("case", INDEXING_CASES)
+def test_constant_indexing_is_written_out_as_static_slices(case):
+    """Gathers and scatter-adds of constant indices (MJX's tree walks): the library's values and
+    gradients (float64), and none left; traced or out-of-range indices stay with the library."""
+    fn = INDEXING_CASES[case]
+    written_out = inline_small_linalg(fn, indexing=True)
+    with jax.enable_x64(True):
+        x = jnp.asarray(np.random.default_rng(0).normal(size=(4, 5, 3)))
+        np.testing.assert_array_equal(written_out(x), fn(x))
+        grad = lambda f: jax.grad(lambda x: jnp.sum(jnp.sin(f(x))))(x)
+        np.testing.assert_allclose(grad(written_out), grad(fn), rtol=1e-14, atol=1e-14)
+        assert _gathers_and_scatters(fn, x) > 0 and _gathers_and_scatters(written_out, x) == 0
+
+
+def test_indexing_left_to_the_library_where_it_is_not_constant_or_in_range():
+    traced = lambda x: jnp.take(x, jnp.argmax(x[:, 0])[None], axis=0)
+    out_of_range = lambda x: jnp.take(x, np.array([0, 7]), axis=0, mode="fill", fill_value=-1.0)
+    x = jnp.asarray(np.random.default_rng(1).normal(size=(4, 3)))
+    for fn in (traced, out_of_range):
+        written_out = inline_small_linalg(fn, indexing=True)
+        np.testing.assert_array_equal(written_out(x), fn(x))
+        assert _gathers_and_scatters(written_out, x) == 1
 
 
 def test_the_vehicle_step_is_the_same_with_its_linear_algebra_written_out():
