@@ -211,7 +211,8 @@ def make_step(model: mujoco.MjModel, ctrl_law: Callable, n_substeps: int, gradie
       linalg: ``"solves"`` evaluates MJX's step with its Cholesky factorisations and triangular
         solves of small matrices written out (:mod:`~transmpc_mjx.plants.small_linalg`): on a GPU
         each library call is several kernels for a 3 x 3 system; ``"all"`` writes out its small
-        ``dot_general`` contractions too; ``"library"`` leaves everything to XLA and LAPACK /
+        ``dot_general`` contractions and its gathers and scatter-adds of constant indices (the
+        tree walks) too; ``"library"`` leaves everything to XLA and LAPACK /
         cuSOLVER. Same values up to float rounding (the written-out products are full float32,
         where a GPU dot may round its inputs to TensorFloat-32). None: :func:`default_linalg`.
     Returns:
@@ -229,7 +230,7 @@ def make_step(model: mujoco.MjModel, ctrl_law: Callable, n_substeps: int, gradie
 
         advance = lambda data: mjx.step(m, data)
         if linalg != "library":
-            advance = inline_small_linalg(advance, products=linalg == "all")
+            advance = inline_small_linalg(advance, products=linalg == "all", indexing=linalg == "all")
 
         def substep(data, _):
             return advance(data.replace(ctrl=ctrl_law(s, data, u))), None
