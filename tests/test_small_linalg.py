@@ -155,8 +155,8 @@ def test_indexing_left_to_the_library_where_it_is_not_constant_or_in_range():
 
 
 def test_the_vehicle_step_is_the_same_with_its_linear_algebra_written_out():
-    """One MJX vehicle control step (float64): the GPU's default (forward mode, solves and
-    products written out) gives the library's next state and Jacobian to 1e-10 (the CPU's
+    """One MJX vehicle control step (float64): the GPU's default (forward mode, solves, products
+    and constant-index gathers and scatters written out) gives the library's next state and Jacobian to 1e-10 (the CPU's
     default, solves only, is checked against central differences in test_mjx_plant.py); what
     each mode leaves to the library, and the mode recorded with the model."""
     with jax.enable_x64(True):
@@ -169,6 +169,9 @@ def test_the_vehicle_step_is_the_same_with_its_linear_algebra_written_out():
         assert calls["remat", "solves"][1] > 0 and calls["forward", "all"][1] == 0
         # forward mode's tangent rule (what a GPU differentiates) steps the same written-out code
         assert library_linalg_calls(jax.jacfwd(steps["forward", "all"].step, argnums=(0, 1)), s0, u0) == 0
+        # and the tree walks' constant-index gathers and scatter-adds are static slices
+        indexing = {key: _gathers_and_scatters(jax.jacfwd(m.step, argnums=(0, 1)), s0, u0) for key, m in steps.items()}
+        assert indexing["forward", "all"] < indexing["remat", "solves"] / 10
         assert {key: m.info["linalg"] for key, m in steps.items()} == {key: key[1] for key in steps}
         with_jacobian = lambda step, jacobian: jax.jit(lambda s, u: (step(s, u), jacobian(step, argnums=(0, 1))(s, u)))
         want_next, want = with_jacobian(steps["remat", "library"].step, jax.jacrev)(s0, u0)
