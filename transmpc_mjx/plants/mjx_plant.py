@@ -163,10 +163,11 @@ LINALG = ("all", "solves", "library")
 
 
 def default_linalg() -> str:
-    """What measured fastest where JAX runs (docs/benchmarks.md, the MJX iteration): on a GPU
-    ``"all"`` (H100, paper preset, forward mode: 1.74x the library's, 1.13x ``"solves"``; the
-    robot 1.71x / 1.16x), on the CPU ``"solves"`` (1.00x the library's, ``"all"`` 0.96x)."""
-    return "all" if jax.default_backend() == "gpu" else "solves"
+    """``"all"``, what measured fastest on both backends (docs/benchmarks.md, the MJX iteration):
+    on a GPU (paper preset, forward mode) 1.74x the library's calls on an H100 before the
+    constant-index gathers were written out, and those another 1.33x (vehicle) and 1.46x (robot)
+    on an H200; on the CPU (``default`` preset, remat) 1.006x ``"solves"`` by wall time."""
+    return "all"
 
 
 def resolve_linalg(linalg: str | None = None) -> str:
