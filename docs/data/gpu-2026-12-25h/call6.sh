@@ -3,11 +3,8 @@
 # constant indices written out (product_forms.py --indexing), on the vehicle (profiled, the new
 # program's HLO written) and on the robot; one process per program under one lock. Logs and HLO
 # come back in one archive ($OUT returns at most 8 files).
-set -u
-python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target /tmp/site .whl/*.whl || exit 1
-export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_PREALLOCATE=false
-mkdir -p "$OUT" /tmp/logs; L=$OUT/gpu.lock
-nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv > "$OUT/gpu.txt"
+source docs/data/gpu-2026-12-25h/setup.sh
+mkdir -p /tmp/logs; L=$OUT/gpu.lock
 COMMON="--preset paper --chunk 10 --chunks 3 --lock $L --variants forward+all"
 python3 benchmarks/mjx_step.py $COMMON --profile /tmp/prof_base --out "$OUT/vehicle_all.json" > /tmp/logs/vehicle_all.log 2>&1 &
 python3 docs/data/gpu-2026-12-25h/product_forms.py --indexing $COMMON --profile /tmp/prof_idx --hlo /tmp/logs/hlo_indexing \
@@ -19,11 +16,4 @@ wait
 rm -f "$L"
 tar czf "$OUT/logs.tar.gz" -C /tmp logs
 grep -h -A3 "^device" /tmp/logs/*.log
-python3 - "$OUT"/*.json <<'PY'
-import json, sys
-for path in sys.argv[1:]:
-    for v in json.load(open(path))["results"]["variants"]:
-        print(path.rsplit("/", 1)[-1], v["variant"], round(v["steps_per_s"], 2), v.get("op_events"))
-        for o in v.get("top_instances", [])[:6]:
-            print("   %-60s %8.2f ms %6d" % (o["op"][:60], o["ms"], o["count"]))
-PY
+python3 docs/data/gpu-2026-12-25h/summary.py "$OUT"/*.json

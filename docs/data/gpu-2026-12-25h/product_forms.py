@@ -4,7 +4,8 @@ after, PLAN.md): ``--form reduce`` sums the contracted axis with one ``jnp.sum``
 slices of the last axis); ``--max-product K`` writes out only contractions over at most K elements
 (the library's limit is 8), leaving larger ones, such as the mass matrix's contraction over 6, to
 XLA's dot; ``--indexing`` also writes out the gathers and scatter-adds of constant indices
-(``inline_small_linalg(indexing=True)``, the fifth call's study). Every other argument goes to
+(``inline_small_linalg(indexing=True)``, the sixth call's study; a no-op since ``linalg="all"``
+includes it, and make_step's own ``indexing`` argument overrides it). Every other argument goes to
 mjx_step.py.
 
     python docs/data/gpu-2026-12-25h/product_forms.py --form reduce --preset paper --variants forward+all ...
