@@ -6,7 +6,6 @@ from __future__ import annotations
 import itertools
 
 import jax
-import jax.extend.core
 import jax.numpy as jnp
 import jax.scipy.linalg as jsl
 import numpy as np
@@ -120,14 +119,13 @@ INDEXING_CASES = {
     "segment sum": lambda x: jax.ops.segment_sum(x, np.array([0, 0, 1, 2]), 3),
     "at[].add, repeated": lambda x: x.at[np.array([1, 0, 1]), :, 2].add(x[:3, :, 0]),
     "at[].add, 2-d": lambda x: x.at[np.array([[1], [3]]), np.array([[0, 4]])].add(x[:2, :2]),
+    "at[].add, scatter axis not leading": lambda x: x.at[:, np.array([1, 0, 1, 4])].add(x[:, :4] ** 2),
+    "at[:].add, no index": lambda x: x.at[:].add(x ** 2),
 }
 
 
 def _gathers_and_scatters(fn, *args) -> int:
-    def count(jaxpr) -> int:
-        here = sum(eqn.primitive.name in ("gather", "scatter-add") for eqn in jaxpr.eqns)
-        return here + sum(map(count, jax.extend.core.subjaxprs(jaxpr)))
-    return count(jax.make_jaxpr(fn)(*args).jaxpr)
+    return library_linalg_calls(fn, *args, indexing=True) - library_linalg_calls(fn, *args)
 
 
 @pytest.mark.parametrize("case", INDEXING_CASES)

@@ -163,11 +163,13 @@ LINALG = ("all", "solves", "library")
 
 
 def default_linalg() -> str:
-    """``"all"``, what measured fastest on both backends (docs/benchmarks.md, the MJX iteration):
-    on a GPU (paper preset, forward mode) 1.74x the library's calls on an H100 before the
-    constant-index gathers were written out, and those another 1.33x (vehicle) and 1.46x (robot)
-    on an H200; on the CPU (``default`` preset, remat) 1.006x ``"solves"`` by wall time."""
-    return "all"
+    """What measured fastest where JAX runs (docs/benchmarks.md, the MJX iteration): on a GPU
+    ``"all"`` (paper preset, forward mode: 1.74x the library's calls on an H100 before the
+    constant-index gathers were written out, and those another 1.33x for the vehicle and 1.46x
+    for the robot on an H200); on the CPU ``"solves"``: ``"all"`` ran 1.006x its iteration rate
+    (``default`` preset, remat) but compiled 13 s longer, which a CPU run recoups only after about
+    3 000 iterations."""
+    return "all" if jax.default_backend() == "gpu" else "solves"
 
 
 def resolve_linalg(linalg: str | None = None) -> str:

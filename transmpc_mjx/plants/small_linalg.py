@@ -16,7 +16,9 @@ TensorFloat-32.
 
 With ``indexing``, gathers and scatter-adds whose indices are known when the function is traced
 (MJX walks its kinematic tree with ``take`` and segment sums over constant index tables) become
-static slices, stacks and padded sums. A vectorised gather or scatter is a kernel of its own, in
+static slices and a stack (gathers) or the operand plus each update padded to its place
+(scatter-adds), where they have at most ``MAX_WINDOWS`` windows, all inside the operand, and no
+batching dimensions; others stay gathers and scatters. A vectorised gather or scatter is a kernel of its own, in
 a layout that needs transposes around it, and XLA cannot see which elements it selects; static
 slices are plain array code that XLA simplifies and fuses.
 """
@@ -36,6 +38,7 @@ from jax.extend.core import primitives
 
 MAX_SIZE = 8
 MAX_WINDOWS = 32  # gathers and scatter-adds of at most this many windows are written out
+MAX_FOLDED = 4096  # integer arithmetic on constants with larger outputs is not evaluated at trace time
 
 
 def inline_small_linalg(fn: Callable, max_size: int = MAX_SIZE, products: bool = True,
@@ -43,8 +46,8 @@ def inline_small_linalg(fn: Callable, max_size: int = MAX_SIZE, products: bool =
     """``fn`` with its Cholesky factorisations and triangular solves of matrices of at most
     ``max_size`` rows, and (``products``) its ``dot_general`` contractions over at most
     ``max_size`` elements, written out in elementwise operations; with ``indexing``, its gathers
-    and scatter-adds of constant indices (integer arithmetic on constants is evaluated at trace
-    time to find them) written out as static slices.
+    and scatter-adds of constant indices written out as static slices and padded sums (small
+    integer arithmetic on constants is evaluated at trace time to find them).
 
     ``fn`` is traced to a jaxpr at each call and re-evaluated equation by equation, with nested
     ``jit`` calls inlined; every other primitive is bound as traced, so closed-over values and
@@ -80,7 +83,7 @@ def _evaluate(jaxpr, consts, args, max_size: int, substitutes: dict, fold: bool)
             if eqn.primitive is primitives.jit_p:
                 inner = eqn.params["jaxpr"]
                 outputs = _evaluate(inner.jaxpr, inner.consts, inputs, max_size, substitutes, fold)
-            elif fold and _integer_constant(eqn, inputs):
+            elif fold and _foldable(eqn, inputs):
                 with jax.ensure_compile_time_eval():
                     outputs = eqn.primitive.bind(*inputs, **eqn.primitive.get_bind_params(eqn.params))
                 if not eqn.primitive.multiple_results:
@@ -95,12 +98,19 @@ def _evaluate(jaxpr, consts, args, max_size: int, substitutes: dict, fold: bool)
     return [read(var) for var in jaxpr.outvars]
 
 
-def _integer_constant(eqn, inputs) -> bool:
-    """Whether ``eqn`` computes integers or booleans from values known at trace time (index
-    arithmetic, such as ``take``'s wrapping of negative indices), so it can be evaluated now."""
+def _foldable(eqn, inputs) -> bool:
+    """Whether ``eqn`` is small integer or boolean arithmetic on values known at trace time (such
+    as ``take``'s wrapping of negative indices), which is evaluated now so that the gathers and
+    scatters it feeds see constant indices. Outputs of more than ``MAX_FOLDED`` elements, effects,
+    callbacks and the platform switch stay in the program."""
     return (not eqn.effects and next(jcore.jaxprs_in_params(eqn.params), None) is None
+            and eqn.primitive.name not in _NOT_FOLDED
             and not any(isinstance(x, jax.core.Tracer) for x in inputs)
-            and all(jnp.issubdtype(v.aval.dtype, jnp.integer) or v.aval.dtype == bool for v in eqn.outvars))
+            and all((jnp.issubdtype(v.aval.dtype, jnp.integer) or v.aval.dtype == bool)
+                    and math.prod(v.aval.shape) <= MAX_FOLDED for v in eqn.outvars))
+
+
+_NOT_FOLDED = {"pure_callback", "io_callback", "platform_index"}
 
 
 def _size(*operands, **_) -> float:
@@ -191,7 +201,7 @@ def _window_starts(operand_shape, indices, index_to_operand_dims, window_shape) 
     if isinstance(indices, jax.core.Tracer) or not jnp.issubdtype(indices.dtype, jnp.integer):
         return None
     indices = np.asarray(indices)
-    indices = indices.reshape(-1, indices.shape[-1])
+    indices = indices.reshape(math.prod(indices.shape[:-1]), indices.shape[-1])
     if not 0 < len(indices) <= MAX_WINDOWS:
         return None
     starts = np.zeros((len(indices), len(operand_shape)), dtype=np.int64)
@@ -200,8 +210,9 @@ def _window_starts(operand_shape, indices, index_to_operand_dims, window_shape) 
     return starts if inside.all() else None
 
 
-def _gather_windows(operand, indices, *, dimension_numbers, slice_sizes, **_) -> float:
-    """0 where :func:`gather` applies (constant in-bound indices, no batching dimensions)."""
+def _static_gather(operand, indices, *, dimension_numbers, slice_sizes, **_) -> float:
+    """0 where :func:`gather` applies (constant in-bound indices, no batching dimensions), else
+    infinite: the size the substitution table compares with its limit."""
     static = not dimension_numbers.operand_batching_dims and _window_starts(
         operand.shape, indices, dimension_numbers.start_index_map, slice_sizes) is not None
     return 0 if static else math.inf
@@ -222,9 +233,10 @@ def gather(operand, indices, *, dimension_numbers, slice_sizes, **_):
     return jnp.transpose(stacked, order)
 
 
-def _scatter_windows(operand, indices, updates, *, dimension_numbers, **_) -> float:
-    """0 where :func:`scatter_add` applies (constant in-bound indices, no batching dimensions)."""
-    if dimension_numbers.operand_batching_dims or isinstance(indices, jax.core.Tracer):
+def _static_scatter(operand, indices, updates, *, dimension_numbers, **_) -> float:
+    """0 where :func:`scatter_add` applies (constant in-bound indices, no batching dimensions), else
+    infinite."""
+    if dimension_numbers.operand_batching_dims:
         return math.inf
     shape = _scatter_window_shape(updates, dimension_numbers)
     static = _window_starts(operand.shape, indices, dimension_numbers.scatter_dims_to_operand_dims, shape)
@@ -259,14 +271,14 @@ _SOLVES = {
     primitives.triangular_solve_p: (triangular_solve, _size),
 }
 _PRODUCTS = {primitives.dot_general_p: (dot_general, _contraction_size)}
-_INDEXING = {primitives.gather_p: (gather, _gather_windows), primitives.scatter_add_p: (scatter_add, _scatter_windows)}
+_INDEXING = {primitives.gather_p: (gather, _static_gather), primitives.scatter_add_p: (scatter_add, _static_scatter)}
 
 
-def library_linalg_calls(fn: Callable, *args, products: bool = False) -> int:
+def library_linalg_calls(fn: Callable, *args, products: bool = False, indexing: bool = False) -> int:
     """How many Cholesky factorisations and triangular solves (and, with ``products``,
-    ``dot_general`` contractions) ``fn(*args)`` leaves to the library, counted through nested
-    jaxprs (each loop body once)."""
-    counted = {**_SOLVES, **(_PRODUCTS if products else {})}
+    ``dot_general`` contractions; with ``indexing``, gathers and scatter-adds) ``fn(*args)``
+    leaves to the library, counted through nested jaxprs (each loop body once)."""
+    counted = {**_SOLVES, **(_PRODUCTS if products else {}), **(_INDEXING if indexing else {})}
 
     def count(jaxpr) -> int:
         return sum(eqn.primitive in counted for eqn in jaxpr.eqns) + sum(map(count, jcore.subjaxprs(jaxpr)))
