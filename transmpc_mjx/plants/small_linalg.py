@@ -18,9 +18,10 @@ With ``indexing``, gathers and scatter-adds whose indices are known when the fun
 (MJX walks its kinematic tree with ``take`` and segment sums over constant index tables) become
 static slices and a stack (gathers) or the operand plus each update padded to its place
 (scatter-adds), where they have at most ``MAX_WINDOWS`` windows, all inside the operand, and no
-batching dimensions; others stay gathers and scatters. A vectorised gather or scatter is a kernel of its own, in
-a layout that needs transposes around it, and XLA cannot see which elements it selects; static
-slices are plain array code that XLA simplifies and fuses.
+batching dimensions; others stay gathers and scatters. A vectorised gather or scatter is a
+kernel of its own, in a layout that needs transposes around it, and XLA cannot see which
+elements it selects, so it evaluates the expressions it reads from once per output element;
+static slices are plain array code that XLA simplifies and fuses.
 """
 from __future__ import annotations
 
