@@ -124,10 +124,6 @@ INDEXING_CASES = {
 }
 
 
-def _gathers_and_scatters(fn, *args) -> int:
-    return library_linalg_calls(fn, *args, indexing=True) - library_linalg_calls(fn, *args)
-
-
 @pytest.mark.parametrize("case", INDEXING_CASES)
 def test_constant_indexing_is_written_out_as_static_slices(case):
     """Gathers and scatter-adds of constant indices (MJX's tree walks): the library's values and
@@ -139,7 +135,8 @@ def test_constant_indexing_is_written_out_as_static_slices(case):
         np.testing.assert_array_equal(written_out(x), fn(x))
         grad = lambda f: jax.grad(lambda x: jnp.sum(jnp.sin(f(x))))(x)
         np.testing.assert_allclose(grad(written_out), grad(fn), rtol=1e-14, atol=1e-14)
-        assert _gathers_and_scatters(fn, x) > 0 and _gathers_and_scatters(written_out, x) == 0
+        assert library_linalg_calls(fn, x, indexing=True) > 0
+        assert library_linalg_calls(written_out, x, indexing=True) == 0
 
 
 def test_indexing_left_to_the_library_where_it_is_not_constant_or_in_range():
@@ -149,7 +146,7 @@ def test_indexing_left_to_the_library_where_it_is_not_constant_or_in_range():
     for fn in (traced, out_of_range):
         written_out = inline_small_linalg(fn, indexing=True)
         np.testing.assert_array_equal(written_out(x), fn(x))
-        assert _gathers_and_scatters(written_out, x) == 1
+        assert library_linalg_calls(written_out, x, indexing=True) == 1
 
 
 def test_the_vehicle_step_is_the_same_with_its_linear_algebra_written_out():
@@ -168,7 +165,8 @@ def test_the_vehicle_step_is_the_same_with_its_linear_algebra_written_out():
         # forward mode's tangent rule (what a GPU differentiates) steps the same written-out code
         assert library_linalg_calls(jax.jacfwd(steps["forward", "all"].step, argnums=(0, 1)), s0, u0) == 0
         # and the tree walks' constant-index gathers and scatter-adds are static slices
-        indexing = {key: _gathers_and_scatters(jax.jacfwd(m.step, argnums=(0, 1)), s0, u0) for key, m in steps.items()}
+        indexing = {key: library_linalg_calls(jax.jacfwd(steps[key].step, argnums=(0, 1)), s0, u0, indexing=True)
+                    for key in [("remat", "solves"), ("forward", "all")]}
         assert indexing["forward", "all"] < indexing["remat", "solves"] / 10
         assert {key: m.info["linalg"] for key, m in steps.items()} == {key: key[1] for key in steps}
         with_jacobian = lambda step, jacobian: jax.jit(lambda s, u: (step(s, u), jacobian(step, argnums=(0, 1))(s, u)))

@@ -86,17 +86,19 @@ def _evaluate(jaxpr, consts, args, max_size: int, substitutes: dict, fold: bool)
                 outputs = _evaluate(inner.jaxpr, inner.consts, inputs, max_size, substitutes, fold)
             elif fold and _foldable(eqn, inputs):
                 with jax.ensure_compile_time_eval():
-                    outputs = eqn.primitive.bind(*inputs, **eqn.primitive.get_bind_params(eqn.params))
-                if not eqn.primitive.multiple_results:
-                    outputs = [outputs]
+                    outputs = _bind(eqn, inputs)
             elif eqn.primitive in substitutes and substitutes[eqn.primitive][1](*inputs, **eqn.params) <= max_size:
                 outputs = [substitutes[eqn.primitive][0](*inputs, **eqn.params)]
             else:
-                outputs = eqn.primitive.bind(*inputs, **eqn.primitive.get_bind_params(eqn.params))
-                if not eqn.primitive.multiple_results:
-                    outputs = [outputs]
+                outputs = _bind(eqn, inputs)
         env.update(zip(eqn.outvars, outputs))
     return [read(var) for var in jaxpr.outvars]
+
+
+def _bind(eqn, inputs) -> list:
+    """``eqn``'s primitive applied to ``inputs`` as traced (its outputs as a list)."""
+    outputs = eqn.primitive.bind(*inputs, **eqn.primitive.get_bind_params(eqn.params))
+    return outputs if eqn.primitive.multiple_results else [outputs]
 
 
 def _foldable(eqn, inputs) -> bool:

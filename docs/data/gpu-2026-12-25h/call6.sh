@@ -2,7 +2,8 @@
 # Sixth GPU call (PLAN.md): forward+all against forward+all with the gathers and scatter-adds of
 # constant indices written out (product_forms.py --indexing), on the vehicle (profiled, the new
 # program's HLO written) and on the robot; one process per program under one lock. Logs and HLO
-# come back in one archive ($OUT returns at most 8 files).
+# come back in one archive ($OUT returns at most 8 files). Run at commit ef0d0e4; since linalg="all"
+# includes the indexing, product_forms.py has no --indexing and this script is its record only.
 source docs/data/gpu-2026-12-25h/setup.sh
 mkdir -p /tmp/logs; L=$OUT/gpu.lock
 COMMON="--preset paper --chunk 10 --chunks 3 --lock $L --variants forward+all"

@@ -3,16 +3,12 @@ after, PLAN.md): ``--form reduce`` sums the contracted axis with one ``jnp.sum``
 ``--form leading`` moves it to the front and adds whole leading slices (the library's form adds
 slices of the last axis); ``--max-product K`` writes out only contractions over at most K elements
 (the library's limit is 8), leaving larger ones, such as the mass matrix's contraction over 6, to
-XLA's dot; ``--indexing`` also writes out the gathers and scatter-adds of constant indices
-(``inline_small_linalg(indexing=True)``, the sixth call's study; a no-op since ``linalg="all"``
-includes it, and make_step's own ``indexing`` argument overrides it). Every other argument goes to
-mjx_step.py.
+XLA's dot. (The sixth call's ``--indexing``, written-out gathers, is part of ``linalg="all"``
+since; the option went with it.) Every other argument goes to mjx_step.py.
 
     python docs/data/gpu-2026-12-25h/product_forms.py --form reduce --preset paper --variants forward+all ...
     python docs/data/gpu-2026-12-25h/product_forms.py --max-product 3 --preset paper --variants forward+all ...
-    python docs/data/gpu-2026-12-25h/product_forms.py --indexing --preset paper --variants forward+all ...
 """
-import functools
 import math
 import sys
 from pathlib import Path
@@ -20,7 +16,7 @@ from pathlib import Path
 import jax.numpy as jnp
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "benchmarks"))
-from transmpc_mjx.plants import mjx_plant, small_linalg  # noqa: E402
+from transmpc_mjx.plants import small_linalg  # noqa: E402
 
 FORMS = {
     "reduce": lambda lhs, rhs, count: jnp.sum(lhs * rhs, axis=-1),
@@ -46,9 +42,6 @@ if __name__ == "__main__":
         size = small_linalg._contraction_size
         small_linalg._PRODUCTS[small_linalg.primitives.dot_general_p] = (
             small_linalg.dot_general, lambda *a, **k: size(*a, **k) if size(*a, **k) <= int(max_product) else math.inf)
-    if "--indexing" in sys.argv:
-        sys.argv.remove("--indexing")
-        mjx_plant.inline_small_linalg = functools.partial(small_linalg.inline_small_linalg, indexing=True)
     import mjx_step
 
     mjx_step.main()
